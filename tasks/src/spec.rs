@@ -1,0 +1,302 @@
+//! Observation and action specs of a task, and what is generated from them: the typed `Obs` view
+//! reward code compiles against, the environment context given to a language model, and the
+//! flat layout (field offsets) other component toolchains need.
+//!
+//! The reward sees one row per environment: every observation field, then the action applied in
+//! the step, as the field `actions`. The policy sees the observation fields only.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+/// How a field is typed in the `Obs` view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FieldKind {
+    /// One value: `f32`.
+    Scalar,
+    /// Three values: `Vec3` (x, y, z).
+    Vec3,
+    /// Four values: `Quat` in (x, y, z, w) order.
+    Quat,
+    /// Any number of values: `[f32; N]`.
+    Array,
+}
+
+impl FieldKind {
+    fn rust_type(self, width: usize) -> String {
+        match self {
+            FieldKind::Scalar => "f32".into(),
+            FieldKind::Vec3 => "Vec3".into(),
+            FieldKind::Quat => "Quat".into(),
+            FieldKind::Array => format!("[f32; {width}]"),
+        }
+    }
+}
+
+/// One named observation field.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Field {
+    /// Field name, a Rust identifier.
+    pub name: &'static str,
+    /// Number of `f32` values.
+    pub width: usize,
+    /// Type in the `Obs` view.
+    pub kind: FieldKind,
+    /// Physical unit, such as `m`, `m/s`, `rad`.
+    pub unit: &'static str,
+    /// One-line description.
+    pub doc: &'static str,
+}
+
+impl Field {
+    /// A scalar field.
+    pub const fn scalar(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
+        Field { name, width: 1, kind: FieldKind::Scalar, unit, doc }
+    }
+    /// A 3-vector field.
+    pub const fn vec3(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
+        Field { name, width: 3, kind: FieldKind::Vec3, unit, doc }
+    }
+    /// A quaternion field, (x, y, z, w).
+    pub const fn quat(name: &'static str, doc: &'static str) -> Field {
+        Field { name, width: 4, kind: FieldKind::Quat, unit: "", doc }
+    }
+    /// An array field of `width` values.
+    pub const fn array(name: &'static str, width: usize, unit: &'static str, doc: &'static str) -> Field {
+        Field { name, width, kind: FieldKind::Array, unit, doc }
+    }
+}
+
+/// Everything about a task that is not its physics.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskSpec {
+    /// Task identifier, e.g. `cart-pole`.
+    pub name: &'static str,
+    /// One sentence for the language model (as Eureka gives it).
+    pub description: &'static str,
+    /// Observation fields, in row order.
+    pub obs: Vec<Field>,
+    /// Number of action values.
+    pub act_dim: usize,
+    /// One line per action value: what it drives and its range.
+    pub act_doc: &'static str,
+    /// Steps after which an episode is truncated.
+    pub max_episode_steps: u32,
+    /// Control period in seconds.
+    pub control_dt: f32,
+    /// How the task's TPS is defined, in words.
+    pub tps_doc: &'static str,
+}
+
+/// A field placed in the flat row.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct PlacedField {
+    /// The field.
+    #[serde(flatten)]
+    pub field: Field,
+    /// Offset of its first value in the row.
+    pub offset: usize,
+}
+
+/// The flat layout of one environment's reward row.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct Layout {
+    /// Task identifier.
+    pub task: String,
+    /// Lower-case hex SHA-256 of the layout (the `layout-hash` a component reports).
+    pub hash: String,
+    /// Values per row.
+    pub row_width: usize,
+    /// Fields with offsets, in order; the last is `actions`.
+    pub fields: Vec<PlacedField>,
+}
+
+impl TaskSpec {
+    /// Values the policy observes per environment.
+    pub fn obs_width(&self) -> usize {
+        self.obs.iter().map(|f| f.width).sum()
+    }
+
+    /// Values of the reward row per environment: observations plus actions.
+    pub fn row_width(&self) -> usize {
+        self.obs_width() + self.act_dim
+    }
+
+    /// The reward row's fields: the observation fields, then `actions`.
+    pub fn row_fields(&self) -> Vec<Field> {
+        let mut fields = self.obs.clone();
+        let actions = if self.act_dim == 1 {
+            Field::scalar("actions", "", "the action applied in this step, in [-1, 1]")
+        } else {
+            Field::array("actions", self.act_dim, "", "the actions applied in this step, each in [-1, 1]")
+        };
+        fields.push(actions);
+        fields
+    }
+
+    /// The flat layout of the reward row, with its hash.
+    pub fn layout(&self) -> Layout {
+        let mut offset = 0;
+        let mut fields = Vec::new();
+        let mut h = Sha256::new();
+        h.update(b"sdkre-layout-v1\0");
+        h.update(self.name.as_bytes());
+        for f in self.row_fields() {
+            // The hash covers what a component depends on: names, widths, kinds and order.
+            h.update([0]);
+            h.update(f.name.as_bytes());
+            h.update((f.width as u64).to_le_bytes());
+            h.update(format!("{:?}", f.kind).as_bytes());
+            let width = f.width;
+            fields.push(PlacedField { field: f, offset });
+            offset += width;
+        }
+        Layout { task: self.name.to_string(), hash: hex::encode(h.finalize()), row_width: offset, fields }
+    }
+
+    /// Rust source of the typed `Obs` view reward code compiles against. It refers to the SDK as
+    /// `sdkre_sdk`.
+    pub fn obs_view(&self) -> String {
+        let layout = self.layout();
+        let mut s = String::new();
+        let _ = writeln!(s, "/// One `{}` environment's observation, as reward code sees it.", self.name);
+        let _ = writeln!(s, "///");
+        let _ = writeln!(s, "/// Generated from the task's observation spec; layout {}.", layout.hash);
+        let _ = writeln!(s, "#[derive(Clone, Copy, Debug)]");
+        let _ = writeln!(s, "pub struct Obs {{");
+        for p in &layout.fields {
+            let f = &p.field;
+            let unit = if f.unit.is_empty() { String::new() } else { format!(" [{}]", f.unit) };
+            let _ = writeln!(s, "    /// {}{unit}", f.doc);
+            let _ = writeln!(s, "    pub {}: {},", f.name, f.kind.rust_type(f.width));
+        }
+        let _ = writeln!(s, "}}\n");
+        let _ = writeln!(s, "impl sdkre_sdk::RewardObs for Obs {{");
+        let _ = writeln!(s, "    const WIDTH: usize = {};\n", layout.row_width);
+        let _ = writeln!(s, "    #[inline(always)]");
+        let _ = writeln!(s, "    fn from_row(row: &[f32]) -> Obs {{");
+        let _ = writeln!(s, "        let r: &[f32; {}] = row.try_into().expect(\"row width\");", layout.row_width);
+        let _ = writeln!(s, "        Obs {{");
+        for p in &layout.fields {
+            let (o, f) = (p.offset, &p.field);
+            let value = match f.kind {
+                FieldKind::Scalar => format!("r[{o}]"),
+                FieldKind::Vec3 => format!("sdkre_sdk::Vec3::new(r[{o}], r[{}], r[{}])", o + 1, o + 2),
+                FieldKind::Quat => format!("sdkre_sdk::Quat::new(r[{o}], r[{}], r[{}], r[{}])", o + 1, o + 2, o + 3),
+                FieldKind::Array => {
+                    let items: Vec<String> = (o..o + f.width).map(|i| format!("r[{i}]")).collect();
+                    format!("[{}]", items.join(", "))
+                }
+            };
+            let _ = writeln!(s, "            {}: {value},", f.name);
+        }
+        let _ = writeln!(s, "        }}\n    }}\n}}");
+        s
+    }
+
+    /// The "environment as context" text given to a language model: the task, its actions and
+    /// episode rules, and the `Obs` view.
+    pub fn context(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "// Task `{}`: {}", self.name, self.description);
+        let _ = writeln!(
+            s,
+            "// Control period {} s; episodes end on failure or after {} steps.",
+            self.control_dt, self.max_episode_steps
+        );
+        let _ = writeln!(s, "// Actions ({}):", self.act_dim);
+        for line in self.act_doc.lines() {
+            let _ = writeln!(s, "//   {}", line.trim());
+        }
+        let _ = writeln!(s, "// The reward is computed after every step from the observation below.");
+        let _ = writeln!(s, "// Vec3 and Quat have: norm(), norm_squared(), dot(), cross(), normalize(), abs(); Quat: rotate(v), up(), angle(), angle_to(q), to_euler().");
+        s.push('\n');
+        s.push_str(&self.obs_view());
+        s
+    }
+
+    /// A plain-text table of the layout.
+    pub fn layout_text(&self) -> String {
+        let l = self.layout();
+        let mut s = String::new();
+        let _ = writeln!(s, "task        {}", l.task);
+        let _ = writeln!(s, "layout-hash {}", l.hash);
+        let _ = writeln!(s, "row-width   {} f32 values per env (row-major: env e's row starts at e * {})", l.row_width, l.row_width);
+        let _ = writeln!(s, "\n{:>6} {:>5}  {:<6} {:<16} {:<7} doc", "offset", "width", "kind", "name", "unit");
+        for p in &l.fields {
+            let f = &p.field;
+            let _ = writeln!(
+                s,
+                "{:>6} {:>5}  {:<6} {:<16} {:<7} {}",
+                p.offset,
+                f.width,
+                format!("{:?}", f.kind).to_lowercase(),
+                f.name,
+                f.unit,
+                f.doc
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> TaskSpec {
+        TaskSpec {
+            name: "toy",
+            description: "A toy.",
+            obs: vec![
+                Field::scalar("x", "m", "position"),
+                Field::vec3("v", "m/s", "velocity"),
+                Field::quat("q", "orientation"),
+                Field::array("j", 2, "rad", "joints"),
+            ],
+            act_dim: 2,
+            act_doc: "a\nb",
+            max_episode_steps: 10,
+            control_dt: 0.02,
+            tps_doc: "none",
+        }
+    }
+
+    #[test]
+    fn layout_offsets_and_widths() {
+        let l = spec().layout();
+        let offsets: Vec<(&str, usize, usize)> = l.fields.iter().map(|p| (p.field.name, p.offset, p.field.width)).collect();
+        assert_eq!(offsets, vec![("x", 0, 1), ("v", 1, 3), ("q", 4, 4), ("j", 8, 2), ("actions", 10, 2)]);
+        assert_eq!(l.row_width, 12);
+        assert_eq!(spec().row_width(), 12);
+        assert_eq!(spec().obs_width(), 10);
+    }
+
+    #[test]
+    fn layout_hash_changes_with_the_layout_only() {
+        let a = spec().layout().hash;
+        let mut s = spec();
+        s.description = "Another description.";
+        assert_eq!(s.layout().hash, a, "docs do not change the hash");
+        s.obs.swap(0, 1);
+        assert_ne!(s.layout().hash, a, "order does");
+        let mut s = spec();
+        s.act_dim = 3;
+        assert_ne!(s.layout().hash, a, "action width does");
+    }
+
+    #[test]
+    fn view_reads_every_field_at_its_offset() {
+        let v = spec().obs_view();
+        assert!(v.contains("pub q: Quat,"), "{v}");
+        assert!(v.contains("q: sdkre_sdk::Quat::new(r[4], r[5], r[6], r[7]),"), "{v}");
+        assert!(v.contains("j: [r[8], r[9]],"), "{v}");
+        assert!(v.contains("actions: [r[10], r[11]],"), "{v}");
+        assert!(v.contains("const WIDTH: usize = 12;"), "{v}");
+        let c = spec().context();
+        assert!(c.starts_with("// Task `toy`: A toy."), "{c}");
+        assert!(spec().layout_text().contains("     8     2  array  j"), "{}", spec().layout_text());
+    }
+}

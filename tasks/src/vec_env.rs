@@ -1,0 +1,227 @@
+//! Vectorised execution of one [`Env`] type over N environments, with auto-reset, per-env seeded
+//! randomness, blow-up recovery and the task's TPS.
+//!
+//! Each env has its own world and its own random stream (ChaCha8, stream = env index), so a
+//! trajectory depends only on the seed and the actions, not on how many threads step the batch.
+//! With more than one thread the batch is split over a private rayon pool.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::spec::TaskSpec;
+use crate::tps::{TpsAgg, TpsTracker};
+use crate::{Done, StepResult, Task, TaskError, TaskStats};
+
+/// Random number generator of one environment.
+pub type EnvRng = ChaCha8Rng;
+
+/// One environment: a small physics world and its rules.
+pub trait Env: Send + Sized {
+    /// The task's spec.
+    fn spec() -> TaskSpec;
+    /// How the task's per-step performance values make an episode's TPS.
+    fn tps_agg() -> TpsAgg;
+    /// A new environment (its world built once; `reset` is called before use).
+    fn new() -> Self;
+    /// Starts a new episode from a random initial state.
+    fn reset(&mut self, rng: &mut EnvRng);
+    /// Applies one action (values already clamped to [-1, 1]) and advances one control step.
+    fn step(&mut self, action: &[f32]);
+    /// Writes the observation row.
+    fn observe(&self, obs: &mut [f32]);
+    /// Whether the episode failed (the env is reset after this step).
+    fn terminated(&self) -> bool;
+    /// This step's contribution to the episode's TPS.
+    fn perf(&self) -> f64;
+    /// Whether the physical state is finite and the physics engine saw nothing non-finite.
+    fn healthy(&self) -> bool;
+}
+
+struct Slot<E> {
+    env: E,
+    rng: EnvRng,
+    steps: u32,
+    perf_sum: f64,
+    /// TPS of the episode that ended in the last step.
+    ended: Option<f64>,
+    blown_up: bool,
+}
+
+impl<E: Env> Slot<E> {
+    fn reset(&mut self) {
+        self.env.reset(&mut self.rng);
+        self.steps = 0;
+        self.perf_sum = 0.0;
+    }
+
+    fn episode_tps(&self, agg: TpsAgg) -> f64 {
+        match agg {
+            TpsAgg::Sum => self.perf_sum,
+            TpsAgg::Mean => self.perf_sum / f64::from(self.steps.max(1)),
+        }
+    }
+
+    /// One step: writes the reward row (post-step observation, then the action) and the next
+    /// observation (after an auto-reset when the episode ended).
+    fn step(&mut self, spec: &TaskSpec, agg: TpsAgg, action: &[f32], row: &mut [f32], obs: &mut [f32]) -> Done {
+        let mut clamped = [0.0f32; 32];
+        let a = &mut clamped[..action.len()];
+        for (c, x) in a.iter_mut().zip(action) {
+            *c = x.clamp(-1.0, 1.0);
+        }
+        self.env.step(a);
+        self.ended = None;
+        self.blown_up = false;
+        let ow = spec.obs_width();
+        if !self.env.healthy() {
+            // A physics blow-up: reset, count it, and report the fresh state so nothing
+            // non-finite leaves the task. The episode does not count towards TPS.
+            self.blown_up = true;
+            self.reset();
+            self.env.observe(&mut row[..ow]);
+            row[ow..].copy_from_slice(a);
+            obs.copy_from_slice(&row[..ow]);
+            return Done::Terminated;
+        }
+        self.env.observe(&mut row[..ow]);
+        row[ow..].copy_from_slice(a);
+        self.steps += 1;
+        self.perf_sum += self.env.perf();
+        let done = if self.env.terminated() {
+            Done::Terminated
+        } else if self.steps >= spec.max_episode_steps {
+            Done::Truncated
+        } else {
+            Done::No
+        };
+        if done != Done::No {
+            self.ended = Some(self.episode_tps(agg));
+            self.reset();
+            self.env.observe(obs);
+        } else {
+            obs.copy_from_slice(&row[..ow]);
+        }
+        done
+    }
+}
+
+/// N environments of type `E` behind the [`Task`] trait.
+pub struct VecTask<E: Env> {
+    spec: TaskSpec,
+    agg: TpsAgg,
+    slots: Vec<Slot<E>>,
+    obs: Vec<f32>,
+    pool: Option<rayon::ThreadPool>,
+    tracker: TpsTracker,
+    blowups: u64,
+}
+
+impl<E: Env> VecTask<E> {
+    /// `n_envs` environments stepped on `threads` threads (1 = the calling thread only).
+    pub fn new(n_envs: usize, threads: usize) -> VecTask<E> {
+        let spec = E::spec();
+        let slots = (0..n_envs)
+            .map(|_| Slot { env: E::new(), rng: EnvRng::seed_from_u64(0), steps: 0, perf_sum: 0.0, ended: None, blown_up: false })
+            .collect();
+        let pool = (threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|i| format!("sdkre-env-{i}"))
+                .build()
+                .expect("building the env thread pool")
+        });
+        let obs = vec![0.0; n_envs * spec.obs_width()];
+        let mut t = VecTask { agg: E::tps_agg(), spec, slots, obs, pool, tracker: TpsTracker::new(100), blowups: 0 };
+        t.reset(0);
+        t
+    }
+}
+
+impl<E: Env> Task for VecTask<E> {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn reset(&mut self, seed: u64) {
+        let ow = self.spec.obs_width();
+        for (i, (slot, obs)) in self.slots.iter_mut().zip(self.obs.chunks_mut(ow)).enumerate() {
+            slot.rng = EnvRng::seed_from_u64(seed);
+            slot.rng.set_stream(i as u64);
+            slot.reset();
+            slot.env.observe(obs);
+        }
+        self.tracker = TpsTracker::new(100);
+        self.blowups = 0;
+    }
+
+    fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+
+    fn step(&mut self, actions: &[f32], out: &mut StepResult) -> Result<(), TaskError> {
+        let (n, ad, ow, rw) = (self.slots.len(), self.spec.act_dim, self.spec.obs_width(), self.spec.row_width());
+        if actions.len() != n * ad {
+            return Err(TaskError::ActionShape { got: actions.len(), expected: n * ad });
+        }
+        if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
+            return Err(TaskError::NonFiniteAction { env: i / ad, index: i % ad, value: actions[i] });
+        }
+        out.rows.resize(n * rw, 0.0);
+        out.dones.resize(n, Done::No);
+        let (spec, agg) = (&self.spec, self.agg);
+        let work = self
+            .slots
+            .par_iter_mut()
+            .zip(actions.par_chunks(ad))
+            .zip(out.rows.par_chunks_mut(rw))
+            .zip(self.obs.par_chunks_mut(ow))
+            .zip(out.dones.par_iter_mut());
+        let run = |((((slot, a), row), obs), done): ((((&mut Slot<E>, &[f32]), &mut [f32]), &mut [f32]), &mut Done)| {
+            *done = slot.step(spec, agg, a, row, obs);
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| work.with_min_len(8).for_each(run)),
+            None => {
+                for ((((slot, a), row), obs), done) in self
+                    .slots
+                    .iter_mut()
+                    .zip(actions.chunks(ad))
+                    .zip(out.rows.chunks_mut(rw))
+                    .zip(self.obs.chunks_mut(ow))
+                    .zip(out.dones.iter_mut())
+                {
+                    *done = slot.step(spec, agg, a, row, obs);
+                }
+            }
+        }
+        out.episodes.clear();
+        for (i, slot) in self.slots.iter().enumerate() {
+            if slot.blown_up {
+                self.blowups += 1;
+            }
+            if let Some(t) = slot.ended {
+                self.tracker.push(t);
+                out.episodes.push((i, t));
+            }
+        }
+        Ok(())
+    }
+
+    fn tps(&self) -> f64 {
+        if let Some(t) = self.tracker.mean() {
+            return t;
+        }
+        // No episode has ended yet: the mean of the episodes in progress.
+        let sum: f64 = self.slots.iter().map(|s| s.episode_tps(self.agg)).sum();
+        sum / self.slots.len().max(1) as f64
+    }
+
+    fn stats(&self) -> TaskStats {
+        TaskStats { episodes: self.tracker.total(), blowups: self.blowups }
+    }
+}
