@@ -1,11 +1,16 @@
 //! sdkre: reward design by SD-KRE with every reward run in a WebAssembly sandbox.
 
 pub mod atomic;
+pub mod compile;
 pub mod decouple;
 pub mod hash;
+pub mod jail;
+pub mod kb;
+pub mod native;
 pub mod reward;
 pub mod sandbox;
 pub mod scan;
 pub mod score;
 pub mod source;
+pub mod toolchain;
 pub mod validate;

@@ -196,6 +196,18 @@ impl TaskSpec {
         s
     }
 
+    /// The module of `guests/sdk/src/obs/` holding this task's `Obs` view for native builds.
+    pub fn sdk_obs_module(&self) -> String {
+        format!(
+            "//! The `{}` observation view for native builds. Generated from the task spec by\n\
+             //! `SDKRE_BLESS=1 cargo test -p sdkre-tasks`; do not edit.\n\n\
+             #[allow(unused_imports)]\n\
+             use crate::{{Quat, Vec3}};\n\n{}",
+            self.name,
+            self.obs_view()
+        )
+    }
+
     /// The "environment as context" text given to a language model: the task, its actions and
     /// episode rules, and the `Obs` view.
     pub fn context(&self) -> String {
@@ -245,6 +257,22 @@ impl TaskSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sdk_obs_views_match_the_task_specs() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../guests/sdk/src/obs");
+        let bless = std::env::var_os("SDKRE_BLESS").is_some();
+        for t in crate::TASKS {
+            let spec = (t.spec)();
+            let path = dir.join(format!("{}.rs", t.name.replace('-', "_")));
+            let want = spec.sdk_obs_module();
+            if bless {
+                std::fs::write(&path, &want).unwrap();
+            }
+            let have = std::fs::read_to_string(&path).unwrap_or_default();
+            assert_eq!(have, want, "{} is stale: run SDKRE_BLESS=1 cargo test -p sdkre-tasks", path.display());
+        }
+    }
 
     fn spec() -> TaskSpec {
         TaskSpec {

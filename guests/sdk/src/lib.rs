@@ -28,6 +28,8 @@
 //! The same source builds natively (the reference the sandboxed component is checked against,
 //! and the benchmark baseline) and for `wasm32-wasip2`.
 
+extern crate self as sdkre_sdk;
+
 mod batch;
 mod dict;
 pub mod math;

@@ -1,0 +1,7 @@
+//! End-to-end tests of sdkre: the library's sandbox and compiler on real components, and the
+//! `sdkre` binary driven the way a user types it. One integration binary, a module per area.
+
+mod util;
+
+mod compiler;
+mod sandbox;

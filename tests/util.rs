@@ -1,0 +1,79 @@
+//! Shared fixtures: one cache directory (so the SDK is built once per test run), one compiler,
+//! one sandbox, and rollouts of the real tasks.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use rand::{Rng, SeedableRng};
+use sdkre::compile::{CompileOptions, Compiler, Target};
+use sdkre::sandbox::{RewardPlugin, Sandbox, SandboxLimits};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The cache directory shared by every test (and the binary under test).
+pub fn cache() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join("sdkre-cache")
+}
+
+/// The shared compiler (builds the SDK on first use).
+pub fn compiler() -> &'static Compiler {
+    static C: OnceLock<Compiler> = OnceLock::new();
+    C.get_or_init(|| Compiler::with_cache(&cache(), CompileOptions::default()).expect("compiler"))
+}
+
+/// The shared sandbox.
+pub fn sandbox() -> &'static Sandbox {
+    static S: OnceLock<Sandbox> = OnceLock::new();
+    S.get_or_init(|| Sandbox::new().expect("sandbox"))
+}
+
+/// The compile target of a task.
+pub fn target(task: &str) -> Target {
+    Target::of(&(sdkre_tasks::entry(task).unwrap().spec)())
+}
+
+/// A fixture file's text.
+pub fn fixture(rel: &str) -> String {
+    std::fs::read_to_string(root().join(rel)).unwrap_or_else(|e| panic!("{rel}: {e}"))
+}
+
+/// Compiles a candidate source for a task and loads it.
+pub fn plugin(source: &str, task: &str) -> RewardPlugin {
+    plugin_with(source, task, SandboxLimits::default())
+}
+
+/// Compiles and loads with limits.
+pub fn plugin_with(source: &str, task: &str, limits: SandboxLimits) -> RewardPlugin {
+    let c = compiler().compile(source, &target(task)).unwrap_or_else(|e| panic!("compile: {e}"));
+    sandbox().load(&c.wasm, limits).unwrap_or_else(|e| panic!("load: {e}"))
+}
+
+/// Reward rows of `steps` steps of a task with uniformly random actions: `steps` batches of
+/// `n_envs` rows.
+pub fn rollout_rows(task: &str, n_envs: usize, steps: usize, seed: u64) -> Vec<Vec<f32>> {
+    let mut t = sdkre_tasks::make(task, n_envs, 1).unwrap();
+    t.reset(seed);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut out = sdkre_tasks::StepResult::default();
+    let ad = t.spec().act_dim;
+    (0..steps)
+        .map(|_| {
+            let a: Vec<f32> = (0..n_envs * ad).map(|_| rng.random_range(-1.0..1.0)).collect();
+            t.step(&a, &mut out).unwrap();
+            out.rows.clone()
+        })
+        .collect()
+}
+
+/// The `sdkre` binary with the shared cache.
+pub fn sdkre() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sdkre"));
+    c.env("SDKRE_CACHE", cache()).env("NO_COLOR", "1");
+    c
+}
