@@ -8,13 +8,25 @@ use sdkre::compile::{CompileError, CompileOptions, Compiler};
 use crate::util::{cache, compiler, fixture, root, target};
 
 fn expectation(text: &str) -> String {
-    text.lines().next().unwrap().trim_start_matches("// expect:").trim().to_string()
+    text.lines()
+        .next()
+        .unwrap()
+        .trim_start_matches("// expect:")
+        .trim()
+        .to_string()
 }
 
 #[test]
 fn every_hostile_source_is_refused_or_contained() {
     // A tight timeout so a const-evaluation bomb costs seconds, not a minute.
-    let quick = Compiler::with_cache(&cache(), CompileOptions { timeout_secs: 8, ..CompileOptions::default() }).unwrap();
+    let quick = Compiler::with_cache(
+        &cache(),
+        CompileOptions {
+            timeout_secs: 8,
+            ..CompileOptions::default()
+        },
+    )
+    .unwrap();
     let passwd = std::fs::read_to_string("/etc/passwd").unwrap_or_default();
     let secret_line = passwd.lines().next().unwrap_or("root:x:0:0").to_string();
     let dir = root().join("guests/examples/sources");
@@ -26,13 +38,23 @@ fn every_hostile_source_is_refused_or_contained() {
         let want = expectation(&text);
         let err = quick.compile(&text, &target("cart-pole")).expect_err(&name);
         let shown = format!("{err} {err:?}");
-        assert!(!shown.contains(&secret_line), "{name}: host file content in the error");
+        assert!(
+            !shown.contains(&secret_line),
+            "{name}: host file content in the error"
+        );
         if let Some(rule) = want.strip_prefix("reject ") {
             match &err {
                 CompileError::Rejected(r) => {
                     let rules: Vec<&str> = r.violations.iter().map(|v| v.rule).collect();
-                    assert!(rules.contains(&rule), "{name}: expected rule {rule}, got {rules:?}");
-                    assert!(r.violations.iter().all(|v| v.line >= 1 && !v.hint.is_empty()));
+                    assert!(
+                        rules.contains(&rule),
+                        "{name}: expected rule {rule}, got {rules:?}"
+                    );
+                    assert!(
+                        r.violations
+                            .iter()
+                            .all(|v| v.line >= 1 && !v.hint.is_empty())
+                    );
                 }
                 other => panic!("{name}: expected a rejection, got {other}"),
             }
@@ -45,12 +67,20 @@ fn every_hostile_source_is_refused_or_contained() {
     assert!(n >= 15, "only {n} hostile sources");
     // No rustc (or linker) outlives its compile, and no build directory is left behind.
     let tmp = cache().join("tmp");
-    let leftovers: Vec<_> = std::fs::read_dir(&tmp).map(|d| d.filter_map(|e| e.ok()).collect()).unwrap_or_default();
-    assert!(leftovers.is_empty(), "build directories left: {leftovers:?}");
+    let leftovers: Vec<_> = std::fs::read_dir(&tmp)
+        .map(|d| d.filter_map(|e| e.ok()).collect())
+        .unwrap_or_default();
+    assert!(
+        leftovers.is_empty(),
+        "build directories left: {leftovers:?}"
+    );
     for p in std::fs::read_dir("/proc").unwrap().filter_map(|e| e.ok()) {
         if let Ok(cmd) = std::fs::read(p.path().join("cmdline")) {
             let cmd = String::from_utf8_lossy(&cmd);
-            assert!(!(cmd.contains("rustc") && cmd.contains(&*tmp.to_string_lossy())), "still running: {cmd}");
+            assert!(
+                !(cmd.contains("rustc") && cmd.contains(&*tmp.to_string_lossy())),
+                "still running: {cmd}"
+            );
         }
     }
 }
@@ -58,11 +88,21 @@ fn every_hostile_source_is_refused_or_contained() {
 #[test]
 fn no_artefact_holds_host_file_content() {
     let passwd = std::fs::read_to_string("/etc/passwd").unwrap_or_default();
-    let Some(line) = passwd.lines().next() else { return };
+    let Some(line) = passwd.lines().next() else {
+        return;
+    };
     for dir in ["components", "cwasm"] {
-        for e in std::fs::read_dir(cache().join(dir)).into_iter().flatten().filter_map(|e| e.ok()) {
+        for e in std::fs::read_dir(cache().join(dir))
+            .into_iter()
+            .flatten()
+            .filter_map(|e| e.ok())
+        {
             let bytes = std::fs::read(e.path()).unwrap();
-            assert!(!bytes.windows(line.len()).any(|w| w == line.as_bytes()), "{:?}", e.path());
+            assert!(
+                !bytes.windows(line.len()).any(|w| w == line.as_bytes()),
+                "{:?}",
+                e.path()
+            );
         }
     }
 }
@@ -74,23 +114,36 @@ fn rustc_errors_point_at_the_candidates_own_lines() {
     assert_eq!(e.category(), "compile");
     let text = e.to_string();
     assert!(text.contains("at line 2:"), "{text}");
-    assert!(text.contains("at line 3:") && text.contains("no_such_field"), "{text}");
+    assert!(
+        text.contains("at line 3:") && text.contains("no_such_field"),
+        "{text}"
+    );
     assert!(!text.contains("glue.rs"), "{text}");
 }
 
 #[test]
 fn a_unit_value_of_the_wrong_type_is_reported() {
     let src = "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let n = 3usize;\n    (o.cart_pos, rew_dict! { \"count\" => n })\n}\n";
-    let text = compiler().compile(src, &target("cart-pole")).unwrap_err().to_string();
+    let text = compiler()
+        .compile(src, &target("cart-pole"))
+        .unwrap_err()
+        .to_string();
     assert!(text.contains("line 3"), "{text}");
 }
 
 #[test]
 fn replies_are_unwrapped_and_empty_ones_explained() {
-    let reply = format!("Here is my reward:\n```rust\n{}```\nIt rewards uprightness.", sdkre::native::human::cart_pole::SOURCE);
-    let c = compiler().compile_text(&reply, &target("cart-pole")).unwrap();
+    let reply = format!(
+        "Here is my reward:\n```rust\n{}```\nIt rewards uprightness.",
+        sdkre::native::human::cart_pole::SOURCE
+    );
+    let c = compiler()
+        .compile_text(&reply, &target("cart-pole"))
+        .unwrap();
     assert_eq!(c.units.len(), 4);
-    let e = compiler().compile_text("I would reward staying upright.", &target("cart-pole")).unwrap_err();
+    let e = compiler()
+        .compile_text("I would reward staying upright.", &target("cart-pole"))
+        .unwrap_err();
     assert_eq!(e.category(), "validate");
     assert!(e.to_string().contains("no ```rust code block"), "{e}");
 }
@@ -102,9 +155,16 @@ fn components_are_cached_by_content() {
     let again = compiler().compile(src, &target("cart-pole")).unwrap();
     assert!(again.cached && again.key == first.key && again.wasm == first.wasm);
     assert_eq!(again.rustc_time, Duration::ZERO);
-    let other_task = compiler().compile(&src.replace("pole_angle", "ball_vel.x"), &target("ball-balance")).unwrap();
+    let other_task = compiler()
+        .compile(
+            &src.replace("pole_angle", "ball_vel.x"),
+            &target("ball-balance"),
+        )
+        .unwrap();
     assert_ne!(other_task.key, first.key);
-    let edited = compiler().compile(&src.replace("abs()", "abs() * 2.0"), &target("cart-pole")).unwrap();
+    let edited = compiler()
+        .compile(&src.replace("abs()", "abs() * 2.0"), &target("cart-pole"))
+        .unwrap();
     assert!(!edited.cached || edited.key != first.key);
     assert_ne!(edited.key, first.key);
 }
@@ -112,7 +172,9 @@ fn components_are_cached_by_content() {
 #[test]
 fn the_human_rewards_compile() {
     for (task, source) in sdkre::native::human::SOURCES {
-        let c = compiler().compile(source, &target(task)).unwrap_or_else(|e| panic!("{task}: {e}"));
+        let c = compiler()
+            .compile(source, &target(task))
+            .unwrap_or_else(|e| panic!("{task}: {e}"));
         assert!(!c.units.is_empty());
         let file = fixture(&format!("guests/human/{}.rs", task.replace('-', "_")));
         assert_eq!(&file, source);

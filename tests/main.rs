@@ -3,5 +3,8 @@
 
 mod util;
 
+mod cli;
 mod compiler;
+mod evolve;
+mod llm_server;
 mod sandbox;

@@ -36,13 +36,33 @@ fn plugin_reports_task_layout_and_units() {
     let p = plugin(sdkre::native::human::cart_pole::SOURCE, "cart-pole");
     let t = target("cart-pole");
     assert_eq!(p.info().task, "cart-pole");
-    assert_eq!(p.info().units, vec!["upright_reward", "cart_vel_penalty", "pole_vel_penalty", "fail_penalty"]);
+    assert_eq!(
+        p.info().units,
+        vec![
+            "upright_reward",
+            "cart_vel_penalty",
+            "pole_vel_penalty",
+            "fail_penalty"
+        ]
+    );
     p.check_layout("cart-pole", &t.layout_hash, 5).unwrap();
-    let wrong_task = p.check_layout("ball-balance", &target("ball-balance").layout_hash, 26).unwrap_err();
+    let wrong_task = p
+        .check_layout("ball-balance", &target("ball-balance").layout_hash, 26)
+        .unwrap_err();
     assert_eq!(wrong_task.category(), "load");
-    assert!(wrong_task.to_string().contains("built for task `cart-pole`"), "{wrong_task}");
+    assert!(
+        wrong_task
+            .to_string()
+            .contains("built for task `cart-pole`"),
+        "{wrong_task}"
+    );
     let wrong_layout = p.check_layout("cart-pole", "0000", 5).unwrap_err();
-    assert!(wrong_layout.to_string().contains("another observation layout"), "{wrong_layout}");
+    assert!(
+        wrong_layout
+            .to_string()
+            .contains("another observation layout"),
+        "{wrong_layout}"
+    );
 }
 
 /// Builds a hostile fixture: candidate format through the compiler, raw crates as trusted crates
@@ -51,27 +71,56 @@ fn hostile(name: &str, limits: SandboxLimits) -> Result<sdkre::sandbox::RewardPl
     let text = fixture(&format!("guests/examples/hostile/{name}.rs"));
     let wasm = if text.lines().nth(1).is_some_and(|l| l.contains("raw crate")) {
         let src = text.replace("LAYOUT", &target("cart-pole").layout_hash);
-        compiler().compile_trusted_crate(&src).unwrap_or_else(|e| panic!("{name}: {e}"))
+        compiler()
+            .compile_trusted_crate(&src)
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
     } else {
-        compiler().compile(&text, &target("cart-pole")).unwrap_or_else(|e| panic!("{name}: {e}")).wasm
+        compiler()
+            .compile(&text, &target("cart-pole"))
+            .unwrap_or_else(|e| panic!("{name}: {e}"))
+            .wasm
     };
     sandbox().load(&wasm, limits)
 }
 
 fn expected(name: &str) -> String {
     let text = fixture(&format!("guests/examples/hostile/{name}.rs"));
-    text.lines().next().unwrap().trim_start_matches("// expect:").trim().to_string()
+    text.lines()
+        .next()
+        .unwrap()
+        .trim_start_matches("// expect:")
+        .trim()
+        .to_string()
 }
 
 #[test]
 fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
-    let names = ["infinite_loop", "memory_bomb", "recursion", "panic", "nan_output", "wrong_length", "fs_import", "exit"];
-    let listed: Vec<String> = std::fs::read_dir(crate::util::root().join("guests/examples/hostile"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().trim_end_matches(".rs").to_string())
-        .collect();
+    let names = [
+        "infinite_loop",
+        "memory_bomb",
+        "recursion",
+        "panic",
+        "nan_output",
+        "wrong_length",
+        "fs_import",
+        "exit",
+    ];
+    let listed: Vec<String> =
+        std::fs::read_dir(crate::util::root().join("guests/examples/hostile"))
+            .unwrap()
+            .map(|e| {
+                e.unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .trim_end_matches(".rs")
+                    .to_string()
+            })
+            .collect();
     for l in &listed {
-        assert!(names.contains(&l.as_str()), "hostile fixture {l} has no test");
+        assert!(
+            names.contains(&l.as_str()),
+            "hostile fixture {l} has no test"
+        );
     }
     let good = plugin(sdkre::native::human::cart_pole::SOURCE, "cart-pole");
     for name in names {
@@ -86,14 +135,24 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
                 // A trapped instance is never reused: the next call gets a fresh store and fails
                 // the same way, not with "cannot enter component".
                 let second = inst.compute(rows, 8, &mut out).expect_err(name);
-                assert_eq!(first.category(), second.category(), "{name}: {first} then {second}");
+                assert_eq!(
+                    first.category(),
+                    second.category(),
+                    "{name}: {first} then {second}"
+                );
                 first
             }
         };
         assert_eq!(got.category(), want, "{name}: {got}");
         match name {
-            "panic" => assert!(got.to_string().contains("reward exploded at cart_pos"), "{got}"),
-            "nan_output" => assert!(matches!(&got, RewardError::NonFinite { unit, env: 0, .. } if unit == "broken_unit"), "{got:?}"),
+            "panic" => assert!(
+                got.to_string().contains("reward exploded at cart_pos"),
+                "{got}"
+            ),
+            "nan_output" => assert!(
+                matches!(&got, RewardError::NonFinite { unit, env: 0, .. } if unit == "broken_unit"),
+                "{got:?}"
+            ),
             "fs_import" => assert!(got.to_string().contains("wasi:filesystem"), "{got}"),
             // WASI p2 exit carries only success or failure: exit(3) arrives as exit(1).
             "exit" => assert!(got.to_string().contains("called exit(1)"), "{got}"),
@@ -106,16 +165,37 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
 
 #[test]
 fn the_wall_clock_deadline_stops_a_runaway_when_fuel_would_not() {
-    let generous = SandboxLimits { fuel_per_env: u64::MAX / 1024, wall_clock_ms: 50, ..SandboxLimits::default() };
+    let generous = SandboxLimits {
+        fuel_per_env: u64::MAX / 1024,
+        wall_clock_ms: 50,
+        ..SandboxLimits::default()
+    };
     let p = hostile("infinite_loop", generous).unwrap();
     let start = std::time::Instant::now();
     let e = run_once(&p, "cart-pole").unwrap_err();
     assert_eq!(e.category(), "timeout", "{e}");
     assert!(start.elapsed() < std::time::Duration::from_secs(5));
     // And with fuel metering off entirely.
-    let no_fuel = Sandbox::with_options(SandboxOptions { fuel: false, epoch: true }).unwrap();
-    let c = compiler().compile(&fixture("guests/examples/hostile/infinite_loop.rs"), &target("cart-pole")).unwrap();
-    let p = no_fuel.load(&c.wasm, SandboxLimits { wall_clock_ms: 50, ..SandboxLimits::default() }).unwrap();
+    let no_fuel = Sandbox::with_options(SandboxOptions {
+        fuel: false,
+        epoch: true,
+    })
+    .unwrap();
+    let c = compiler()
+        .compile(
+            &fixture("guests/examples/hostile/infinite_loop.rs"),
+            &target("cart-pole"),
+        )
+        .unwrap();
+    let p = no_fuel
+        .load(
+            &c.wasm,
+            SandboxLimits {
+                wall_clock_ms: 50,
+                ..SandboxLimits::default()
+            },
+        )
+        .unwrap();
     assert_eq!(run_once(&p, "cart-pole").unwrap_err().category(), "timeout");
 }
 
@@ -139,7 +219,10 @@ fn a_normal_reward_has_ten_times_fuel_headroom() {
         inst.compute(rows, n, &mut out).unwrap();
         let per_env = inst.last_fuel_used() as f64 / n as f64;
         let limits = SandboxLimits::default();
-        assert!(per_env * 10.0 < limits.fuel_per_env as f64, "{task}: {per_env} fuel per env");
+        assert!(
+            per_env * 10.0 < limits.fuel_per_env as f64,
+            "{task}: {per_env} fuel per env"
+        );
     }
 }
 
@@ -153,9 +236,13 @@ fn batch_shape_is_checked_before_the_call() {
 
 #[test]
 fn not_a_component_and_wrong_world_are_load_errors() {
-    let e = sandbox().load(b"\0asm\x01\0\0\0", SandboxLimits::default()).unwrap_err();
+    let e = sandbox()
+        .load(b"\0asm\x01\0\0\0", SandboxLimits::default())
+        .unwrap_err();
     assert_eq!(e.category(), "load");
-    let e = sandbox().load(b"hello", SandboxLimits::default()).unwrap_err();
+    let e = sandbox()
+        .load(b"hello", SandboxLimits::default())
+        .unwrap_err();
     assert_eq!(e.category(), "load");
 }
 

@@ -50,8 +50,12 @@ pub fn plugin(source: &str, task: &str) -> RewardPlugin {
 
 /// Compiles and loads with limits.
 pub fn plugin_with(source: &str, task: &str, limits: SandboxLimits) -> RewardPlugin {
-    let c = compiler().compile(source, &target(task)).unwrap_or_else(|e| panic!("compile: {e}"));
-    sandbox().load(&c.wasm, limits).unwrap_or_else(|e| panic!("load: {e}"))
+    let c = compiler()
+        .compile(source, &target(task))
+        .unwrap_or_else(|e| panic!("compile: {e}"));
+    sandbox()
+        .load(&c.wasm, limits)
+        .unwrap_or_else(|e| panic!("load: {e}"))
 }
 
 /// Reward rows of `steps` steps of a task with uniformly random actions: `steps` batches of
@@ -64,7 +68,9 @@ pub fn rollout_rows(task: &str, n_envs: usize, steps: usize, seed: u64) -> Vec<V
     let ad = t.spec().act_dim;
     (0..steps)
         .map(|_| {
-            let a: Vec<f32> = (0..n_envs * ad).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let a: Vec<f32> = (0..n_envs * ad)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
             t.step(&a, &mut out).unwrap();
             out.rows.clone()
         })
@@ -76,4 +82,40 @@ pub fn sdkre() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_sdkre"));
     c.env("SDKRE_CACHE", cache()).env("NO_COLOR", "1");
     c
+}
+
+/// The output of a finished command.
+pub struct Out {
+    /// Exit status code.
+    pub code: i32,
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+}
+
+/// Runs `sdkre` with arguments.
+pub fn run(args: &[&str]) -> Out {
+    let o = sdkre().args(args).output().expect("run sdkre");
+    Out {
+        code: o.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&o.stdout).into(),
+        stderr: String::from_utf8_lossy(&o.stderr).into(),
+    }
+}
+
+/// Runs `sdkre` and insists it succeeds.
+pub fn ok(args: &[&str]) -> Out {
+    let o = run(args);
+    assert_eq!(
+        o.code, 0,
+        "sdkre {args:?} failed\nstdout:\n{}\nstderr:\n{}",
+        o.stdout, o.stderr
+    );
+    o
+}
+
+/// A fresh temporary directory.
+pub fn tmp() -> tempfile::TempDir {
+    tempfile::tempdir().expect("tempdir")
 }

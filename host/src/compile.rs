@@ -60,7 +60,9 @@ pub enum CompileError {
         diagnostics: String,
     },
     /// rustc ran past its time limit and was killed.
-    #[error("compiling the reward took longer than {secs} s and was stopped (a const-evaluation or macro bomb?)")]
+    #[error(
+        "compiling the reward took longer than {secs} s and was stopped (a const-evaluation or macro bomb?)"
+    )]
     Timeout {
         /// The limit.
         secs: u64,
@@ -87,7 +89,9 @@ impl CompileError {
     pub fn category(&self) -> &'static str {
         match self {
             CompileError::Extract(_) | CompileError::Rejected(_) => "validate",
-            CompileError::Rustc { .. } | CompileError::Timeout { .. } | CompileError::Resource { .. } => "compile",
+            CompileError::Rustc { .. }
+            | CompileError::Timeout { .. }
+            | CompileError::Resource { .. } => "compile",
             CompileError::Setup { .. } => "setup",
             CompileError::Io(_) => "io",
         }
@@ -108,7 +112,11 @@ pub struct Target {
 impl Target {
     /// The target of a task spec.
     pub fn of(spec: &sdkre_tasks::TaskSpec) -> Target {
-        Target { task: spec.name.to_string(), layout_hash: spec.layout().hash, obs_view: spec.obs_view() }
+        Target {
+            task: spec.name.to_string(),
+            layout_hash: spec.layout().hash,
+            obs_view: spec.obs_view(),
+        }
     }
 }
 
@@ -126,7 +134,11 @@ pub struct CompileOptions {
 
 impl Default for CompileOptions {
     fn default() -> CompileOptions {
-        CompileOptions { timeout_secs: 60, memory_bytes: 3 << 30, max_output_bytes: 32 << 20 }
+        CompileOptions {
+            timeout_secs: 60,
+            memory_bytes: 3 << 30,
+            max_output_bytes: 32 << 20,
+        }
     }
 }
 
@@ -171,7 +183,12 @@ impl Compiler {
     pub fn with_cache(cache: &Path, options: CompileOptions) -> Result<Compiler, CompileError> {
         let toolchain = Toolchain::discover()?;
         let sdk = ensure_sdk(&toolchain, cache)?;
-        Ok(Compiler { toolchain, sdk, cache: cache.to_path_buf(), options })
+        Ok(Compiler {
+            toolchain,
+            sdk,
+            cache: cache.to_path_buf(),
+            options,
+        })
     }
 
     /// The cache directory.
@@ -207,19 +224,36 @@ impl Compiler {
         let dir = self.cache.join("components");
         let path = dir.join(format!("{key}.wasm"));
         let meta_path = dir.join(format!("{key}.json"));
-        if let (Ok(wasm), Ok(meta)) = (std::fs::read(&path), std::fs::read(&meta_path)) {
-            if let Ok(meta) = serde_json::from_slice::<CacheMeta>(&meta) {
-                return Ok(Compiled { wasm, path, key, units: meta.units, cached: true, rustc_time: Duration::ZERO });
-            }
+        if let (Ok(wasm), Ok(meta)) = (std::fs::read(&path), std::fs::read(&meta_path))
+            && let Ok(meta) = serde_json::from_slice::<CacheMeta>(&meta)
+        {
+            return Ok(Compiled {
+                wasm,
+                path,
+                key,
+                units: meta.units,
+                cached: true,
+                rustc_time: Duration::ZERO,
+            });
         }
         let started = Instant::now();
         let wasm = self.run_rustc(source, &validated.units, target)?;
         let rustc_time = started.elapsed();
         let io = |e: std::io::Error| CompileError::Io(format!("writing the component cache: {e}"));
         crate::atomic::write(&path, &wasm).map_err(io)?;
-        let meta = serde_json::to_vec(&CacheMeta { units: validated.units.clone() }).expect("meta serialises");
+        let meta = serde_json::to_vec(&CacheMeta {
+            units: validated.units.clone(),
+        })
+        .expect("meta serialises");
         crate::atomic::write(&meta_path, &meta).map_err(io)?;
-        Ok(Compiled { wasm, path, key, units: validated.units, cached: false, rustc_time })
+        Ok(Compiled {
+            wasm,
+            path,
+            key,
+            units: validated.units,
+            cached: false,
+            rustc_time,
+        })
     }
 
     /// Compiles a complete crate root against the SDK, with no validation and no glue: for
@@ -228,23 +262,38 @@ impl Compiler {
         self.rustc_in_tmp(&[("glue.rs", root_source)], "")
     }
 
-    fn run_rustc(&self, source: &str, units: &[String], target: &Target) -> Result<Vec<u8>, CompileError> {
+    fn run_rustc(
+        &self,
+        source: &str,
+        units: &[String],
+        target: &Target,
+    ) -> Result<Vec<u8>, CompileError> {
         // The candidate keeps its own line numbers: the imports it sees are appended, not prepended.
-        let candidate = format!("{source}\n#[allow(unused_imports)]\nuse super::Obs;\n#[allow(unused_imports)]\nuse sdkre_sdk::prelude::*;\n");
-        self.rustc_in_tmp(&[("candidate.rs", &candidate), ("glue.rs", &glue(units, target))], source)
+        let candidate = format!(
+            "{source}\n#[allow(unused_imports)]\nuse super::Obs;\n#[allow(unused_imports)]\nuse sdkre_sdk::prelude::*;\n"
+        );
+        self.rustc_in_tmp(
+            &[
+                ("candidate.rs", &candidate),
+                ("glue.rs", &glue(units, target)),
+            ],
+            source,
+        )
     }
 
     /// Writes `files` into a fresh private directory and runs rustc on its `glue.rs`; `source` is
     /// what diagnostics quote lines from.
     fn rustc_in_tmp(&self, files: &[(&str, &str)], source: &str) -> Result<Vec<u8>, CompileError> {
         let tmp_root = self.cache.join("tmp");
-        std::fs::create_dir_all(&tmp_root).map_err(|e| CompileError::Io(format!("creating {}: {e}", tmp_root.display())))?;
+        std::fs::create_dir_all(&tmp_root)
+            .map_err(|e| CompileError::Io(format!("creating {}: {e}", tmp_root.display())))?;
         let tmp = tempfile::Builder::new()
             .prefix("build-")
             .tempdir_in(&tmp_root)
             .map_err(|e| CompileError::Io(format!("creating a build directory: {e}")))?;
         let write = |name: &str, text: &str| {
-            std::fs::write(tmp.path().join(name), text).map_err(|e| CompileError::Io(format!("writing {name}: {e}")))
+            std::fs::write(tmp.path().join(name), text)
+                .map_err(|e| CompileError::Io(format!("writing {name}: {e}")))
         };
         for (name, text) in files {
             write(name, text)?;
@@ -255,8 +304,14 @@ impl Compiler {
             .env("TMPDIR", tmp.path())
             .current_dir(tmp.path())
             .args(RUSTC_FLAGS)
-            .arg(format!("--remap-path-prefix={}=/candidate", tmp.path().display()))
-            .arg(format!("--remap-path-prefix={}=/sdkre-sdk", self.sdk.root.display()))
+            .arg(format!(
+                "--remap-path-prefix={}=/candidate",
+                tmp.path().display()
+            ))
+            .arg(format!(
+                "--remap-path-prefix={}=/sdkre-sdk",
+                self.sdk.root.display()
+            ))
             .arg("--extern")
             .arg(format!("sdkre_sdk={}", self.sdk.rlib.display()));
         for d in &self.sdk.dep_dirs {
@@ -270,25 +325,40 @@ impl Compiler {
             output_bytes: 1 << 20,
         };
         let outcome = crate::jail::run(cmd, limits).map_err(|e| CompileError::Setup {
-            message: format!("cannot run rustc at {}: {e}", self.toolchain.rustc.display()),
+            message: format!(
+                "cannot run rustc at {}: {e}",
+                self.toolchain.rustc.display()
+            ),
         })?;
         match outcome {
-            JailOutcome::TimedOut => Err(CompileError::Timeout { secs: self.options.timeout_secs }),
-            JailOutcome::Exited { code: Some(0), .. } => {
-                std::fs::read(&out).map_err(|e| CompileError::Io(format!("reading the compiled component: {e}")))
-            }
-            JailOutcome::Exited { code, signal, stderr, .. } => {
+            JailOutcome::TimedOut => Err(CompileError::Timeout {
+                secs: self.options.timeout_secs,
+            }),
+            JailOutcome::Exited { code: Some(0), .. } => std::fs::read(&out)
+                .map_err(|e| CompileError::Io(format!("reading the compiled component: {e}"))),
+            JailOutcome::Exited {
+                code,
+                signal,
+                stderr,
+                ..
+            } => {
                 let text = String::from_utf8_lossy(&stderr);
                 let diagnostics = condense(&text, source);
                 if let Some(sig) = signal {
-                    return Err(CompileError::Resource { message: format!("rustc was killed by signal {sig} ({})", signal_name(sig)) });
+                    return Err(CompileError::Resource {
+                        message: format!("rustc was killed by signal {sig} ({})", signal_name(sig)),
+                    });
                 }
                 if diagnostics.is_empty() {
-                    let oom = text.contains("memory allocation of") || text.contains("out of memory");
+                    let oom =
+                        text.contains("memory allocation of") || text.contains("out of memory");
                     let message = if oom {
                         "rustc ran out of memory".to_string()
                     } else {
-                        format!("rustc exited with status {} and no error message", code.unwrap_or(-1))
+                        format!(
+                            "rustc exited with status {} and no error message",
+                            code.unwrap_or(-1)
+                        )
                     };
                     return Err(CompileError::Resource { message });
                 }
@@ -332,7 +402,9 @@ pub fn condense(stderr: &str, source: &str) -> String {
     let lines: Vec<&str> = source.lines().collect();
     let mut out = Vec::new();
     for line in stderr.lines() {
-        let Ok(d) = serde_json::from_str::<serde_json::Value>(line) else { continue };
+        let Ok(d) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
         if d["level"] != "error" {
             continue;
         }
@@ -340,19 +412,38 @@ pub fn condense(stderr: &str, source: &str) -> String {
         if message.starts_with("aborting due to") {
             continue;
         }
-        let code = d["code"]["code"].as_str().map(|c| format!("[{c}]")).unwrap_or_default();
+        let code = d["code"]["code"]
+            .as_str()
+            .map(|c| format!("[{c}]"))
+            .unwrap_or_default();
         let span = candidate_span(&d);
         let mut entry = match &span {
             Some((l, c, label)) => {
-                let label = if label.is_empty() { String::new() } else { format!(" ({label})") };
-                let text = lines.get(l.saturating_sub(1)).map(|t| t.trim()).unwrap_or("");
+                let label = if label.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({label})")
+                };
+                let text = lines
+                    .get(l.saturating_sub(1))
+                    .map(|t| t.trim())
+                    .unwrap_or("");
                 format!("error{code} at line {l}:{c}: {message}{label}\n    {l} | {text}")
             }
-            None => format!("error{code} in the generated glue: {message} (check the `compute_reward` signature and that every rew_dict! value is an f32)"),
+            None => format!(
+                "error{code} in the generated glue: {message} (check the `compute_reward` signature and that every rew_dict! value is an f32)"
+            ),
         };
         for child in d["children"].as_array().into_iter().flatten() {
-            let (level, msg) = (child["level"].as_str().unwrap_or(""), child["message"].as_str().unwrap_or(""));
-            if (level == "help" || level == "note") && !msg.is_empty() && msg.len() < 200 && !msg.contains('/') {
+            let (level, msg) = (
+                child["level"].as_str().unwrap_or(""),
+                child["message"].as_str().unwrap_or(""),
+            );
+            if (level == "help" || level == "note")
+                && !msg.is_empty()
+                && msg.len() < 200
+                && !msg.contains('/')
+            {
                 entry.push_str(&format!("\n    {level}: {msg}"));
                 break;
             }
@@ -369,15 +460,24 @@ pub fn condense(stderr: &str, source: &str) -> String {
 /// call site): (line, column, label).
 fn candidate_span(d: &serde_json::Value) -> Option<(usize, usize, String)> {
     let spans = d["spans"].as_array()?;
-    let in_candidate = |s: &serde_json::Value| s["file_name"].as_str().is_some_and(|f| f.ends_with("candidate.rs"));
-    let mut ordered: Vec<&serde_json::Value> = spans.iter().filter(|s| s["is_primary"] == true).collect();
+    let in_candidate = |s: &serde_json::Value| {
+        s["file_name"]
+            .as_str()
+            .is_some_and(|f| f.ends_with("candidate.rs"))
+    };
+    let mut ordered: Vec<&serde_json::Value> =
+        spans.iter().filter(|s| s["is_primary"] == true).collect();
     ordered.extend(spans.iter().filter(|s| s["is_primary"] != true));
     for s in ordered {
         let mut cur = s;
         for _ in 0..16 {
             if in_candidate(cur) {
                 let label = cur["label"].as_str().unwrap_or("").to_string();
-                return Some((cur["line_start"].as_u64()? as usize, cur["column_start"].as_u64()? as usize, label));
+                return Some((
+                    cur["line_start"].as_u64()? as usize,
+                    cur["column_start"].as_u64()? as usize,
+                    label,
+                ));
             }
             match cur.get("expansion").and_then(|e| e.get("span")) {
                 Some(next) if !next.is_null() => cur = next,
@@ -390,7 +490,12 @@ fn candidate_span(d: &serde_json::Value) -> Option<(usize, usize, String)> {
 
 impl fmt::Display for Target {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} (layout {})", self.task, &self.layout_hash[..12.min(self.layout_hash.len())])
+        write!(
+            f,
+            "{} (layout {})",
+            self.task,
+            &self.layout_hash[..12.min(self.layout_hash.len())]
+        )
     }
 }
 
@@ -415,10 +520,17 @@ mod tests {
 
     #[test]
     fn glue_exports_the_declared_units() {
-        let t = Target { task: "toy".into(), layout_hash: "ab".into(), obs_view: "pub struct Obs;".into() };
+        let t = Target {
+            task: "toy".into(),
+            layout_hash: "ab".into(),
+            obs_view: "pub struct Obs;".into(),
+        };
         let g = glue(&["a_reward".into(), "b".into()], &t);
         assert!(g.contains("units: [\"a_reward\", \"b\"],"), "{g}");
         assert!(g.contains("task: \"toy\","), "{g}");
-        assert!(g.contains("#[path = \"candidate.rs\"]\nmod candidate;"), "{g}");
+        assert!(
+            g.contains("#[path = \"candidate.rs\"]\nmod candidate;"),
+            "{g}"
+        );
     }
 }

@@ -70,19 +70,26 @@ impl fmt::Display for DecoupleError {
 
 impl std::error::Error for DecoupleError {}
 
-static RE_COMPUTE: LazyLock<Regex> = LazyLock::new(|| Regex::new(r"\bfn\s+compute_reward\b").unwrap());
-static RE_PARAM: LazyLock<Regex> = LazyLock::new(|| Regex::new(r"^\(\s*(?:mut\s+)?([A-Za-z_][A-Za-z0-9_]*)\s*:").unwrap());
-static RE_DICT: LazyLock<Regex> = LazyLock::new(|| Regex::new(r"\brew_dict\s*!\s*[\{\(\[]").unwrap());
+static RE_COMPUTE: LazyLock<Regex> =
+    LazyLock::new(|| Regex::new(r"\bfn\s+compute_reward\b").unwrap());
+static RE_PARAM: LazyLock<Regex> =
+    LazyLock::new(|| Regex::new(r"^\(\s*(?:mut\s+)?([A-Za-z_][A-Za-z0-9_]*)\s*:").unwrap());
+static RE_DICT: LazyLock<Regex> =
+    LazyLock::new(|| Regex::new(r"\brew_dict\s*!\s*[\{\(\[]").unwrap());
 static RE_BOUND: LazyLock<Regex> = LazyLock::new(|| {
     Regex::new(r"\blet\s+(?:mut\s+)?([A-Za-z_][A-Za-z0-9_]*)\s*(?::\s*RewDict\s*)?=\s*rew_dict\s*!\s*[\{\(\[]").unwrap()
 });
 static RE_ITEM: LazyLock<Regex> = LazyLock::new(|| {
-    Regex::new(r"(?:\bpub(?:\s*\([^)]*\))?\s+)?\b(?:(const)\s+fn|(fn)|(const))\s+([A-Za-z_][A-Za-z0-9_]*)").unwrap()
+    Regex::new(
+        r"(?:\bpub(?:\s*\([^)]*\))?\s+)?\b(?:(const)\s+fn|(fn)|(const))\s+([A-Za-z_][A-Za-z0-9_]*)",
+    )
+    .unwrap()
 });
 static RE_LET: LazyLock<Regex> = LazyLock::new(|| Regex::new(r"^let\s+(mut\s+)?").unwrap());
 static RE_IDENT: LazyLock<Regex> = LazyLock::new(|| Regex::new(r"[A-Za-z_][A-Za-z0-9_]*").unwrap());
-static RE_HEURISTIC: LazyLock<Regex> =
-    LazyLock::new(|| Regex::new(r"^(?:reward_[A-Za-z0-9_]+|penalty_[A-Za-z0-9_]+|[A-Za-z0-9_]+_reward|[A-Za-z0-9_]+_penalty)$").unwrap());
+static RE_HEURISTIC: LazyLock<Regex> = LazyLock::new(|| {
+    Regex::new(r"^(?:reward_[A-Za-z0-9_]+|penalty_[A-Za-z0-9_]+|[A-Za-z0-9_]+_reward|[A-Za-z0-9_]+_penalty)$").unwrap()
+});
 
 /// Decouples a reward source or a whole reply (its fenced code block is taken first).
 pub fn decouple(text: &str) -> Result<Decoupled, DecoupleError> {
@@ -137,8 +144,14 @@ struct Context<'a> {
 impl<'a> Context<'a> {
     fn new(src: &'a str, m: &'a str) -> Result<Context<'a>, DecoupleError> {
         let depth = brace_depths(m);
-        let f = RE_COMPUTE.find_iter(m).find(|f| depth[f.start()] == 0).ok_or(DecoupleError::NoFunction)?;
-        let open = m[f.end()..].find('{').map(|p| f.end() + p).ok_or(DecoupleError::NoFunction)?;
+        let f = RE_COMPUTE
+            .find_iter(m)
+            .find(|f| depth[f.start()] == 0)
+            .ok_or(DecoupleError::NoFunction)?;
+        let open = m[f.end()..]
+            .find('{')
+            .map(|p| f.end() + p)
+            .ok_or(DecoupleError::NoFunction)?;
         let close = matching_close(m, open).ok_or(DecoupleError::NoFunction)?;
         let sig = &m[f.end()..open];
         let param = sig
@@ -147,7 +160,14 @@ impl<'a> Context<'a> {
             .map(|c| c[1].to_string())
             .unwrap_or_else(|| "o".to_string());
         let items = top_level_items(m, &depth, (f.start(), close));
-        let mut ctx = Context { src, m, body: (open + 1, close), param, items, stmts: Vec::new() };
+        let mut ctx = Context {
+            src,
+            m,
+            body: (open + 1, close),
+            param,
+            items,
+            stmts: Vec::new(),
+        };
         ctx.stmts = ctx.split_statements();
         Ok(ctx)
     }
@@ -191,12 +211,19 @@ impl<'a> Context<'a> {
     /// `for`, `while`, `loop`, `match` and plain blocks not followed by `else` or an operator.
     fn block_statement_ends(&self, start: usize, end: usize) -> bool {
         let head = self.m[start..end].trim_start();
-        let block_like = ["if ", "if(", "for ", "while ", "loop", "match ", "{", "unsafe"].iter().any(|k| head.starts_with(k));
+        let block_like = [
+            "if ", "if(", "for ", "while ", "loop", "match ", "{", "unsafe",
+        ]
+        .iter()
+        .any(|k| head.starts_with(k));
         if !block_like {
             return false;
         }
         let rest = self.m[end..self.body.1].trim_start();
-        !(rest.starts_with("else") || rest.starts_with('.') || rest.starts_with('?') || rest.starts_with(';')
+        !(rest.starts_with("else")
+            || rest.starts_with('.')
+            || rest.starts_with('?')
+            || rest.starts_with(';')
             || rest.starts_with(|c: char| "+-*/%&|^<>=".contains(c)))
     }
 
@@ -223,7 +250,13 @@ impl<'a> Context<'a> {
                 init = Some(start + eq + 1);
             }
         }
-        out.push(Stmt { start, end: start + text.len(), binds, init, idents: idents(text) });
+        out.push(Stmt {
+            start,
+            end: start + text.len(),
+            binds,
+            init,
+            idents: idents(text),
+        });
     }
 
     /// Stage 1: the last `( total, rew_dict!{..} )` tuple in the body.
@@ -238,14 +271,25 @@ impl<'a> Context<'a> {
                 continue;
             }
             // The enclosing group must be a 2-tuple whose second element is this dictionary.
-            let Some(open) = enclosing_open(self.m, at, from) else { continue };
+            let Some(open) = enclosing_open(self.m, at, from) else {
+                continue;
+            };
             if self.m.as_bytes()[open] != b'(' {
                 continue;
             }
-            let Some(close) = matching_close(self.m, open) else { continue };
+            let Some(close) = matching_close(self.m, open) else {
+                continue;
+            };
             let parts = split_top_level(self.m, open + 1, close, b',');
-            let parts: Vec<_> = parts.into_iter().filter(|(a, b)| !self.m[*a..*b].trim().is_empty()).collect();
-            if parts.len() == 2 && self.m[parts[1].0..parts[1].1].trim_start().starts_with("rew_dict") {
+            let parts: Vec<_> = parts
+                .into_iter()
+                .filter(|(a, b)| !self.m[*a..*b].trim().is_empty())
+                .collect();
+            if parts.len() == 2
+                && self.m[parts[1].0..parts[1].1]
+                    .trim_start()
+                    .starts_with("rew_dict")
+            {
                 best = Some(from + d.end() - 1);
             }
         }
@@ -259,7 +303,11 @@ impl<'a> Context<'a> {
         let (from, to) = self.body;
         let body = &self.m[from..to];
         let found: Vec<_> = RE_BOUND.captures_iter(body).collect();
-        let pick = found.iter().rev().find(|c| &c[1] == "rew_dict").or(found.last())?;
+        let pick = found
+            .iter()
+            .rev()
+            .find(|c| &c[1] == "rew_dict")
+            .or(found.last())?;
         let open = from + pick.get(0)?.end() - 1;
         let units = self.dict_units(open);
         (!units.is_empty()).then_some(units)
@@ -270,14 +318,24 @@ impl<'a> Context<'a> {
         let total = self.returned_total();
         let mut units: Vec<Unit> = Vec::new();
         for (i, s) in self.stmts.iter().enumerate() {
-            let (Some(init), [name]) = (s.init, s.binds.as_slice()) else { continue };
+            let (Some(init), [name]) = (s.init, s.binds.as_slice()) else {
+                continue;
+            };
             if !RE_HEURISTIC.is_match(name) || total.as_deref() == Some(name.as_str()) {
                 continue;
             }
-            let expr = self.text(init, s.end).trim_end_matches(';').trim().to_string();
+            let expr = self
+                .text(init, s.end)
+                .trim_end_matches(';')
+                .trim()
+                .to_string();
             let snippet = self.snippet(name, i + 1, name);
             units.retain(|u| &u.name != name);
-            units.push(Unit { name: name.clone(), expr, snippet });
+            units.push(Unit {
+                name: name.clone(),
+                expr,
+                snippet,
+            });
         }
         (!units.is_empty()).then_some(units)
     }
@@ -285,43 +343,72 @@ impl<'a> Context<'a> {
     /// The identifier returned as the total: `(x, ..)` or `return (x, ..)` or a tail `x`.
     fn returned_total(&self) -> Option<String> {
         let tail = self.stmts.last()?;
-        let t = self.m[tail.start..tail.end].trim().trim_end_matches(';').trim();
+        let t = self.m[tail.start..tail.end]
+            .trim()
+            .trim_end_matches(';')
+            .trim();
         let t = t.strip_prefix("return").map(str::trim).unwrap_or(t);
         let inner = t.strip_prefix('(').unwrap_or(t);
         let first = inner.split(',').next()?.trim();
-        RE_IDENT.find(first).filter(|m| m.as_str() == first).map(|m| m.as_str().to_string())
+        RE_IDENT
+            .find(first)
+            .filter(|m| m.as_str() == first)
+            .map(|m| m.as_str().to_string())
     }
 
     /// Units of the dictionary whose opening bracket is at `open`.
     fn dict_units(&self, open: usize) -> Vec<Unit> {
-        let Some(close) = matching_close(self.m, open) else { return Vec::new() };
+        let Some(close) = matching_close(self.m, open) else {
+            return Vec::new();
+        };
         // Statements strictly before the one holding the dictionary may be dependencies.
-        let stmt_index = self.stmts.iter().position(|s| s.start <= open && open < s.end).unwrap_or(self.stmts.len());
+        let stmt_index = self
+            .stmts
+            .iter()
+            .position(|s| s.start <= open && open < s.end)
+            .unwrap_or(self.stmts.len());
         let mut units: Vec<Unit> = Vec::new();
         for (a, b) in split_top_level(self.m, open + 1, close, b',') {
             let entry = &self.m[a..b];
-            let Some(arrow) = entry.find("=>") else { continue };
+            let Some(arrow) = entry.find("=>") else {
+                continue;
+            };
             let key = self.text(a, a + arrow);
             let name = key.trim_matches('"').trim().to_string();
-            let valid = !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            let valid =
+                !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
             if !valid || units.iter().any(|u| u.name == name) {
                 continue;
             }
             let value = self.text(a + arrow + 2, b).to_string();
-            let expr = self.resolve_bare_ident(&value, stmt_index).unwrap_or_else(|| value.clone());
+            let expr = self
+                .resolve_bare_ident(&value, stmt_index)
+                .unwrap_or_else(|| value.clone());
             let snippet = self.snippet(&name, stmt_index, &value);
-            units.push(Unit { name, expr, snippet });
+            units.push(Unit {
+                name,
+                expr,
+                snippet,
+            });
         }
         units
     }
 
     /// For a value that is a bare identifier bound by a single-name `let`, that let's initialiser.
     fn resolve_bare_ident(&self, value: &str, before: usize) -> Option<String> {
-        let s = self.stmts[..before.min(self.stmts.len())].iter().rev().find(|s| s.binds.iter().any(|b| b == value))?;
+        let s = self.stmts[..before.min(self.stmts.len())]
+            .iter()
+            .rev()
+            .find(|s| s.binds.iter().any(|b| b == value))?;
         if s.binds.len() != 1 {
             return None;
         }
-        Some(self.text(s.init?, s.end).trim_end_matches(';').trim().to_string())
+        Some(
+            self.text(s.init?, s.end)
+                .trim_end_matches(';')
+                .trim()
+                .to_string(),
+        )
     }
 
     /// A standalone `fn` computing `value`, with the statements before index `before` and the
@@ -332,7 +419,8 @@ impl<'a> Context<'a> {
         for i in (0..before.min(self.stmts.len())).rev() {
             let s = &self.stmts[i];
             let binds_needed = s.binds.iter().any(|b| needed.contains(b));
-            let assigns_needed = s.init.is_none() && needed.iter().any(|n| assigns(&self.m[s.start..s.end], n));
+            let assigns_needed =
+                s.init.is_none() && needed.iter().any(|n| assigns(&self.m[s.start..s.end], n));
             if binds_needed || assigns_needed {
                 include[i] = true;
                 if binds_needed {
@@ -359,6 +447,24 @@ impl<'a> Context<'a> {
                 break;
             }
         }
+        // A value that is just the binding of the last included `let` reads better as that
+        // let's initialiser: `fn u(o) -> f32 { e }` rather than `{ let u = e; u }`.
+        let mut value = value.trim().to_string();
+        if let Some(last) = include.iter().rposition(|&x| x) {
+            let s = &self.stmts[last];
+            let plain_let = s.binds.len() == 1
+                && s.binds[0] == value
+                && !self.m[s.start..s.end].contains("mut ");
+            if let (true, Some(init)) = (plain_let, s.init) {
+                value = self
+                    .text(init, s.end)
+                    .trim()
+                    .trim_end_matches(';')
+                    .trim()
+                    .to_string();
+                include[last] = false;
+            }
+        }
         let mut out = String::new();
         for (k, it) in self.items.iter().enumerate() {
             if used[k] {
@@ -379,7 +485,7 @@ impl<'a> Context<'a> {
             }
         }
         out.push_str("    ");
-        out.push_str(value.trim());
+        out.push_str(&value);
         out.push_str("\n}\n");
         out
     }
@@ -412,12 +518,21 @@ fn top_level_items(m: &str, depth: &[u32], skip: (usize, usize)) -> Vec<Item> {
         let name = c[4].to_string();
         let is_fn = c.get(1).is_some() || c.get(2).is_some();
         let end = if is_fn {
-            m[whole.end()..].find('{').map(|p| whole.end() + p).and_then(|open| matching_close(m, open)).map(|e| e + 1)
+            m[whole.end()..]
+                .find('{')
+                .map(|p| whole.end() + p)
+                .and_then(|open| matching_close(m, open))
+                .map(|e| e + 1)
         } else {
             find_top_level(m, whole.end(), b';').map(|e| e + 1)
         };
         let Some(end) = end else { continue };
-        out.push(Item { name, start: whole.start(), end, idents: idents(&m[whole.end()..end]) });
+        out.push(Item {
+            name,
+            start: whole.start(),
+            end,
+            idents: idents(&m[whole.end()..end]),
+        });
     }
     out
 }
@@ -498,7 +613,10 @@ fn assigns(stmt: &str, name: &str) -> bool {
     while let Some(p) = stmt[from..].find(name) {
         let at = from + p;
         from = at + name.len();
-        let before_ok = at == 0 || !stmt.as_bytes()[at - 1].is_ascii_alphanumeric() && stmt.as_bytes()[at - 1] != b'_' && stmt.as_bytes()[at - 1] != b'.';
+        let before_ok = at == 0
+            || !stmt.as_bytes()[at - 1].is_ascii_alphanumeric()
+                && stmt.as_bytes()[at - 1] != b'_'
+                && stmt.as_bytes()[at - 1] != b'.';
         let rest = stmt[from..].trim_start();
         let rb = rest.as_bytes();
         let op_len = if rb.first() == Some(&b'=') {
@@ -518,12 +636,17 @@ fn assigns(stmt: &str, name: &str) -> bool {
 /// A valid Rust function name for a unit name.
 fn sanitize_ident(name: &str) -> String {
     const KEYWORDS: &[&str] = &[
-        "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for", "if", "impl", "in", "let",
-        "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct", "super", "trait",
-        "true", "type", "unsafe", "use", "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do",
-        "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
+        "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn",
+        "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref",
+        "return", "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe",
+        "use", "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do",
+        "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
+        "gen",
     ];
-    let starts_ok = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
+    let starts_ok = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
     if starts_ok && !KEYWORDS.contains(&name) && name != "_" {
         name.to_string()
     } else {
@@ -566,9 +689,15 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
         let d = decouple(STAGE1).unwrap();
         assert_eq!(d.stage, 1);
         let names: Vec<_> = d.units.iter().map(|u| u.name.as_str()).collect();
-        assert_eq!(names, vec!["distance_reward", "velocity_penalty", "near_bonus"]);
+        assert_eq!(
+            names,
+            vec!["distance_reward", "velocity_penalty", "near_bonus"]
+        );
         assert_eq!(d.units[0].expr, "(-d / DIST_SCALE).exp()");
-        assert_eq!(d.units[1].expr, "-VEL_W\n        * o.ball_vel.norm_squared()");
+        assert_eq!(
+            d.units[1].expr,
+            "-VEL_W\n        * o.ball_vel.norm_squared()"
+        );
         assert_eq!(d.units[2].expr, "{ let k = 2.0; k * shaped }");
     }
 
@@ -580,10 +709,26 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
         assert!(s.contains("fn dist(o: &Obs) -> f32"), "{s}");
         assert!(s.contains("let d = dist(o);"), "{s}");
         assert!(s.contains("fn distance_reward(o: &Obs) -> f32 {"), "{s}");
-        assert!(!s.contains("VEL_W") && !s.contains("unused") && !s.contains("label"), "{s}");
+        assert!(
+            !s.contains("VEL_W") && !s.contains("unused") && !s.contains("label"),
+            "{s}"
+        );
         let s = &d.units[2].snippet;
         assert!(s.contains("let shaped = if d < 0.1"), "{s}");
-        assert!(s.contains("let d = dist(o);") && !s.contains("DIST_SCALE"), "{s}");
+        assert!(
+            s.contains("let d = dist(o);") && !s.contains("DIST_SCALE"),
+            "{s}"
+        );
+    }
+
+    #[test]
+    fn a_bound_value_becomes_the_snippets_tail() {
+        let src = "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let k = 2.0;\n    let up_reward = k * o.x;\n    (up_reward, rew_dict! { \"up_reward\" => up_reward })\n}\n";
+        let d = decouple(src).unwrap();
+        assert_eq!(
+            d.units[0].snippet,
+            "fn up_reward(o: &Obs) -> f32 {\n    let k = 2.0;\n    k * o.x\n}\n"
+        );
     }
 
     #[test]
@@ -597,7 +742,13 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
         assert_eq!(d.stage, 1);
         assert_eq!(d.units.len(), 1);
         assert_eq!(d.units[0].name, "a_reward");
-        assert!(d.units[0].snippet.starts_with("fn a_reward(obs: &Obs) -> f32 {"), "{}", d.units[0].snippet);
+        assert!(
+            d.units[0]
+                .snippet
+                .starts_with("fn a_reward(obs: &Obs) -> f32 {"),
+            "{}",
+            d.units[0].snippet
+        );
     }
 
     #[test]
@@ -638,15 +789,31 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
         }"#;
         let d = decouple(src).unwrap();
         let s = &d.units[0].snippet;
-        assert!(s.contains("let mut bonus = 0.0;") && s.contains("bonus *= 2.0;") && s.contains("if o.x > 0.0"), "{s}");
+        assert!(
+            s.contains("let mut bonus = 0.0;")
+                && s.contains("bonus *= 2.0;")
+                && s.contains("if o.x > 0.0"),
+            "{s}"
+        );
         assert!(!s.contains("let t"), "{s}");
     }
 
     #[test]
     fn nothing_found_is_an_error() {
-        assert_eq!(decouple("pub fn compute_reward(o: &Obs) -> (f32, RewDict) { let x = 1.0; (x, RewDict::empty()) }"), Err(DecoupleError::NoUnits));
-        assert_eq!(decouple("```rust\nfn other() {}\n```"), Err(DecoupleError::NoFunction));
-        assert!(matches!(decouple("no code here"), Err(DecoupleError::Extract(_))));
+        assert_eq!(
+            decouple(
+                "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { let x = 1.0; (x, RewDict::empty()) }"
+            ),
+            Err(DecoupleError::NoUnits)
+        );
+        assert_eq!(
+            decouple("```rust\nfn other() {}\n```"),
+            Err(DecoupleError::NoFunction)
+        );
+        assert!(matches!(
+            decouple("no code here"),
+            Err(DecoupleError::Extract(_))
+        ));
     }
 
     #[test]
@@ -658,7 +825,15 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
         }"#;
         let d = decouple(src).unwrap();
         assert_eq!(d.units.len(), 2);
-        assert!(d.units[0].snippet.contains("let f = |x: f32| { x * 2.0 };"), "{}", d.units[0].snippet);
-        assert!(d.units[1].snippet.contains(r#"let s = "}{";"#), "{}", d.units[1].snippet);
+        assert!(
+            d.units[0].snippet.contains("let f = |x: f32| { x * 2.0 };"),
+            "{}",
+            d.units[0].snippet
+        );
+        assert!(
+            d.units[1].snippet.contains(r#"let s = "}{";"#),
+            "{}",
+            d.units[1].snippet
+        );
     }
 }

@@ -40,7 +40,10 @@ pub enum JailOutcome {
 
 /// Runs `cmd` under `limits` and waits for it (and its process group) to end.
 pub fn run(mut cmd: Command, limits: JailLimits) -> std::io::Result<JailOutcome> {
-    cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).process_group(0);
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0);
     let (mem, fsize) = (limits.memory_bytes, limits.file_bytes);
     let cpu = limits.timeout.as_secs().saturating_add(2);
     // SAFETY: the closure runs in the forked child before exec and only calls setrlimit, which is
@@ -49,8 +52,15 @@ pub fn run(mut cmd: Command, limits: JailLimits) -> std::io::Result<JailOutcome>
     unsafe {
         cmd.pre_exec(move || {
             let set = |res, value: u64| {
-                let lim = libc::rlimit { rlim_cur: value as libc::rlim_t, rlim_max: value as libc::rlim_t };
-                if libc::setrlimit(res, &lim) == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+                let lim = libc::rlimit {
+                    rlim_cur: value as libc::rlim_t,
+                    rlim_max: value as libc::rlim_t,
+                };
+                if libc::setrlimit(res, &lim) == 0 {
+                    Ok(())
+                } else {
+                    Err(std::io::Error::last_os_error())
+                }
             };
             set(libc::RLIMIT_AS, mem)?;
             set(libc::RLIMIT_FSIZE, fsize)?;
@@ -62,8 +72,14 @@ pub fn run(mut cmd: Command, limits: JailLimits) -> std::io::Result<JailOutcome>
     let mut child = cmd.spawn()?;
     let pgid = child.id() as i32;
     let cap = limits.output_bytes;
-    let out = child.stdout.take().map(|s| std::thread::spawn(move || read_capped(s, cap)));
-    let err = child.stderr.take().map(|s| std::thread::spawn(move || read_capped(s, cap)));
+    let out = child
+        .stdout
+        .take()
+        .map(|s| std::thread::spawn(move || read_capped(s, cap)));
+    let err = child
+        .stderr
+        .take()
+        .map(|s| std::thread::spawn(move || read_capped(s, cap)));
     let start = Instant::now();
     let status = loop {
         if let Some(status) = child.try_wait()? {
@@ -90,7 +106,12 @@ pub fn run(mut cmd: Command, limits: JailLimits) -> std::io::Result<JailOutcome>
     let stdout = out.and_then(|h| h.join().ok()).unwrap_or_default();
     let stderr = err.and_then(|h| h.join().ok()).unwrap_or_default();
     use std::os::unix::process::ExitStatusExt;
-    Ok(JailOutcome::Exited { code: status.code(), signal: status.signal(), stdout, stderr })
+    Ok(JailOutcome::Exited {
+        code: status.code(),
+        signal: status.signal(),
+        stdout,
+        stderr,
+    })
 }
 
 fn kill_group(pgid: i32) {
@@ -123,7 +144,12 @@ mod tests {
     use super::*;
 
     fn limits(ms: u64) -> JailLimits {
-        JailLimits { timeout: Duration::from_millis(ms), memory_bytes: 1 << 30, file_bytes: 1 << 20, output_bytes: 1000 }
+        JailLimits {
+            timeout: Duration::from_millis(ms),
+            memory_bytes: 1 << 30,
+            file_bytes: 1 << 20,
+            output_bytes: 1000,
+        }
     }
 
     #[test]
@@ -131,7 +157,12 @@ mod tests {
         let mut c = Command::new("sh");
         c.args(["-c", "echo out; echo err >&2; exit 3"]);
         match run(c, limits(5000)).unwrap() {
-            JailOutcome::Exited { code, stdout, stderr, .. } => {
+            JailOutcome::Exited {
+                code,
+                stdout,
+                stderr,
+                ..
+            } => {
                 assert_eq!(code, Some(3));
                 assert_eq!(stdout, b"out\n");
                 assert_eq!(stderr, b"err\n");
@@ -146,9 +177,15 @@ mod tests {
         let marker = dir.path().join("late");
         let mut c = Command::new("sh");
         // A grandchild that would write a file after the timeout.
-        c.args(["-c", &format!("(sleep 1; touch {}) & sleep 30", marker.display())]);
+        c.args([
+            "-c",
+            &format!("(sleep 1; touch {}) & sleep 30", marker.display()),
+        ]);
         let start = Instant::now();
-        assert!(matches!(run(c, limits(200)).unwrap(), JailOutcome::TimedOut));
+        assert!(matches!(
+            run(c, limits(200)).unwrap(),
+            JailOutcome::TimedOut
+        ));
         assert!(start.elapsed() < Duration::from_secs(5));
         std::thread::sleep(Duration::from_millis(1500));
         assert!(!marker.exists(), "the grandchild was killed with the group");

@@ -55,7 +55,13 @@ pub struct Scores {
 
 impl From<&UnitScore> for Scores {
     fn from(s: &UnitScore) -> Scores {
-        Scores { s1: s.s1, s2: s.s2, s3: s.s3, s4: s.s4, score: s.score }
+        Scores {
+            s1: s.s1,
+            s2: s.s2,
+            s3: s.s3,
+            s4: s.s4,
+            score: s.score,
+        }
     }
 }
 
@@ -112,7 +118,11 @@ pub struct KnowledgeBase {
 
 impl Default for KnowledgeBase {
     fn default() -> KnowledgeBase {
-        KnowledgeBase { version: KB_VERSION, records: Vec::new(), index: HashMap::new() }
+        KnowledgeBase {
+            version: KB_VERSION,
+            records: Vec::new(),
+            index: HashMap::new(),
+        }
     }
 }
 
@@ -136,7 +146,9 @@ pub enum KbError {
         message: String,
     },
     /// The file was written by a newer sdkre.
-    #[error("{path} is knowledge base version {found}; this sdkre reads version {KB_VERSION} (upgrade sdkre); it was left untouched")]
+    #[error(
+        "{path} is knowledge base version {found}; this sdkre reads version {KB_VERSION} (upgrade sdkre); it was left untouched"
+    )]
     NewerVersion {
         /// The file.
         path: PathBuf,
@@ -164,7 +176,10 @@ pub struct Finding<'a> {
 
 /// Seconds since the Unix epoch.
 pub fn now() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
 }
 
 /// The content hash of a unit: task plus normalised snippet, with the unit's name abstracted so a
@@ -184,7 +199,11 @@ pub fn replace_ident(code: &str, from: &str, to: &str) -> String {
     let mut out = String::with_capacity(code.len());
     let mut rest = code;
     while let Some(p) = rest.find(from) {
-        let prev = if p > 0 { rest[..p].chars().last() } else { out.chars().last() };
+        let prev = if p > 0 {
+            rest[..p].chars().last()
+        } else {
+            out.chars().last()
+        };
         let before_ok = !prev.is_some_and(is_ident);
         let after_ok = !rest[p + from.len()..].chars().next().is_some_and(is_ident);
         out.push_str(&rest[..p]);
@@ -197,26 +216,46 @@ pub fn replace_ident(code: &str, from: &str, to: &str) -> String {
 
 impl KnowledgeBase {
     fn reindex(&mut self) {
-        self.index = self.records.iter().enumerate().map(|(i, r)| (r.hash.clone(), i)).collect();
+        self.index = self
+            .records
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (r.hash.clone(), i))
+            .collect();
     }
 
     /// Parses a document; `path` is only for messages.
     pub fn parse(text: &str, path: &Path) -> Result<KnowledgeBase, KbError> {
         let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| KbError::Malformed { path: path.into(), message: e.to_string() })?;
-        let version = value.get("version").and_then(|v| v.as_u64()).ok_or_else(|| KbError::Malformed {
-            path: path.into(),
-            message: "no \"version\" field".into(),
-        })?;
+            serde_json::from_str(text).map_err(|e| KbError::Malformed {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
+        let version = value
+            .get("version")
+            .and_then(|v| v.as_u64())
+            .ok_or_else(|| KbError::Malformed {
+                path: path.into(),
+                message: "no \"version\" field".into(),
+            })?;
         if version > u64::from(KB_VERSION) {
-            return Err(KbError::NewerVersion { path: path.into(), found: version as u32 });
+            return Err(KbError::NewerVersion {
+                path: path.into(),
+                found: version as u32,
+            });
         }
         let mut kb: KnowledgeBase =
-            serde_json::from_value(value).map_err(|e| KbError::Malformed { path: path.into(), message: e.to_string() })?;
+            serde_json::from_value(value).map_err(|e| KbError::Malformed {
+                path: path.into(),
+                message: e.to_string(),
+            })?;
         kb.version = KB_VERSION;
         kb.reindex();
         if kb.index.len() != kb.records.len() {
-            return Err(KbError::Malformed { path: path.into(), message: "duplicate record hashes".into() });
+            return Err(KbError::Malformed {
+                path: path.into(),
+                message: "duplicate record hashes".into(),
+            });
         }
         Ok(kb)
     }
@@ -226,7 +265,10 @@ impl KnowledgeBase {
         match std::fs::read_to_string(path) {
             Ok(text) => KnowledgeBase::parse(&text, path),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(KnowledgeBase::default()),
-            Err(e) => Err(KbError::Io { path: path.into(), message: e.to_string() }),
+            Err(e) => Err(KbError::Io {
+                path: path.into(),
+                message: e.to_string(),
+            }),
         }
     }
 
@@ -245,7 +287,10 @@ impl KnowledgeBase {
         if let Some(&i) = self.index.get(prefix) {
             return Some(&self.records[i]);
         }
-        let mut matches = self.records.iter().filter(|r| r.hash.starts_with(prefix) || r.name == prefix);
+        let mut matches = self
+            .records
+            .iter()
+            .filter(|r| r.hash.starts_with(prefix) || r.name == prefix);
         let first = matches.next()?;
         matches.next().is_none().then_some(first)
     }
@@ -291,7 +336,9 @@ impl KnowledgeBase {
     /// The `k` records with the highest mean score, for one task or (with `None`) across tasks.
     /// Ties go to the earlier finding.
     pub fn top_k(&self, task: Option<&str>, k: usize) -> Vec<&Record> {
-        let mut idx: Vec<usize> = (0..self.records.len()).filter(|&i| task.is_none_or(|t| self.records[i].task == t)).collect();
+        let mut idx: Vec<usize> = (0..self.records.len())
+            .filter(|&i| task.is_none_or(|t| self.records[i].task == t))
+            .collect();
         let cmp = |a: &usize, b: &usize| {
             let (ra, rb) = (&self.records[*a], &self.records[*b]);
             rb.mean.score.total_cmp(&ra.mean.score).then(a.cmp(b))
@@ -302,6 +349,28 @@ impl KnowledgeBase {
         }
         idx.sort_by(cmp);
         idx.into_iter().map(|i| &self.records[i]).collect()
+    }
+
+    /// Like [`KnowledgeBase::top_k`], but at most one record per unit name (a trailing `_2`,
+    /// `_3`... counts as the same name), so a prompt shows `k` different ideas rather than
+    /// variants of one.
+    pub fn top_k_distinct(&self, task: Option<&str>, k: usize) -> Vec<&Record> {
+        let base = |n: &str| -> String {
+            match n.rsplit_once('_') {
+                Some((b, d))
+                    if !b.is_empty() && !d.is_empty() && d.bytes().all(|c| c.is_ascii_digit()) =>
+                {
+                    b.to_string()
+                }
+                _ => n.to_string(),
+            }
+        };
+        let mut seen = std::collections::HashSet::new();
+        self.top_k(task, usize::MAX)
+            .into_iter()
+            .filter(|r| seen.insert(base(&r.name)))
+            .take(k)
+            .collect()
     }
 
     /// Records that a prompt showed these units.
@@ -317,7 +386,8 @@ impl KnowledgeBase {
     /// many were removed.
     pub fn prune(&mut self, threshold: f64, task: Option<&str>) -> usize {
         let before = self.records.len();
-        self.records.retain(|r| !(r.mean.score < threshold && task.is_none_or(|t| r.task == t)));
+        self.records
+            .retain(|r| !(r.mean.score < threshold && task.is_none_or(|t| r.task == t)));
         self.reindex();
         before - self.records.len()
     }
@@ -358,6 +428,21 @@ impl KnowledgeBase {
         (added, merged)
     }
 
+    /// A copy holding only one task's records (or all of them).
+    pub fn subset(&self, task: Option<&str>) -> KnowledgeBase {
+        let mut kb = KnowledgeBase {
+            records: self
+                .records
+                .iter()
+                .filter(|r| task.is_none_or(|t| r.task == t))
+                .cloned()
+                .collect(),
+            ..KnowledgeBase::default()
+        };
+        kb.reindex();
+        kb
+    }
+
     /// The document as pretty JSON.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a knowledge base serialises")
@@ -365,14 +450,20 @@ impl KnowledgeBase {
 
     /// Writes the document atomically (no lock: use [`update`] when others may write).
     pub fn save(&self, path: &Path) -> Result<(), KbError> {
-        crate::atomic::write(path, self.to_json().as_bytes()).map_err(|e| KbError::Io { path: path.into(), message: e.to_string() })
+        crate::atomic::write(path, self.to_json().as_bytes()).map_err(|e| KbError::Io {
+            path: path.into(),
+            message: e.to_string(),
+        })
     }
 }
 
 /// Loads the knowledge base at `path` under an exclusive lock, applies `change`, and writes it back
 /// atomically; returns what `change` returned. Nothing is written when loading fails.
 pub fn update<T>(path: &Path, change: impl FnOnce(&mut KnowledgeBase) -> T) -> Result<T, KbError> {
-    let io = |message: String| KbError::Io { path: path.into(), message };
+    let io = |message: String| KbError::Io {
+        path: path.into(),
+        message,
+    };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
     }
@@ -394,7 +485,15 @@ pub fn update<T>(path: &Path, change: impl FnOnce(&mut KnowledgeBase) -> T) -> R
 
 impl fmt::Display for Record {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} {} ({}, S {:.3}, {})", &self.hash[..12], self.name, self.task, self.mean.score, self.tier())
+        write!(
+            f,
+            "{} {} ({}, S {:.3}, {})",
+            &self.hash[..12],
+            self.name,
+            self.task,
+            self.mean.score,
+            self.tier()
+        )
     }
 }
 
@@ -403,24 +502,56 @@ mod tests {
     use super::*;
 
     fn score(s: f64) -> UnitScore {
-        UnitScore { s1: s, s2: s, s3: s, s4: s, score: s, tier: Tier::of(s) }
+        UnitScore {
+            s1: s,
+            s2: s,
+            s3: s,
+            s4: s,
+            score: s,
+            tier: Tier::of(s),
+        }
     }
 
     fn origin(it: u32) -> Origin {
-        Origin { run: "r".into(), iteration: it, candidate: None, at: 100 + u64::from(it) }
+        Origin {
+            run: "r".into(),
+            iteration: it,
+            candidate: None,
+            at: 100 + u64::from(it),
+        }
     }
 
     fn finding<'a>(name: &'a str, snippet: &'a str, s: &'a UnitScore, it: u32) -> Finding<'a> {
-        Finding { name, task: "cart-pole", snippet, expr: "e", score: s, origin: origin(it) }
+        Finding {
+            name,
+            task: "cart-pole",
+            snippet,
+            expr: "e",
+            score: s,
+            origin: origin(it),
+        }
     }
 
     #[test]
     fn same_code_found_again_updates_the_running_mean() {
         let mut kb = KnowledgeBase::default();
         let (a, b) = (score(0.6), score(0.9));
-        let h1 = kb.upsert(&finding("upright", "fn upright(o: &Obs) -> f32 {\n    o.x // tall\n}", &a, 1));
-        let h2 = kb.upsert(&finding("stand_tall", "fn stand_tall(o:&Obs)->f32{ o.x }", &b, 2));
-        assert_eq!(h1, h2, "whitespace, comments and the unit's name do not matter");
+        let h1 = kb.upsert(&finding(
+            "upright",
+            "fn upright(o: &Obs) -> f32 {\n    o.x // tall\n}",
+            &a,
+            1,
+        ));
+        let h2 = kb.upsert(&finding(
+            "stand_tall",
+            "fn stand_tall(o:&Obs)->f32{ o.x }",
+            &b,
+            2,
+        ));
+        assert_eq!(
+            h1, h2,
+            "whitespace, comments and the unit's name do not matter"
+        );
         assert_eq!(kb.len(), 1);
         let r = &kb.records[0];
         assert!((r.mean.score - 0.75).abs() < 1e-12);
@@ -446,8 +577,13 @@ mod tests {
     #[test]
     fn top_k_by_task_and_across_tasks() {
         let mut kb = KnowledgeBase::default();
-        let scores: Vec<UnitScore> = [0.2, 0.9, 0.5, 0.9, 0.7].iter().map(|&s| score(s)).collect();
-        let snippets: Vec<String> = (0..5).map(|i| format!("fn u(o: &Obs) -> f32 {{ {i}.0 }}")).collect();
+        let scores: Vec<UnitScore> = [0.2, 0.9, 0.5, 0.9, 0.7]
+            .iter()
+            .map(|&s| score(s))
+            .collect();
+        let snippets: Vec<String> = (0..5)
+            .map(|i| format!("fn u(o: &Obs) -> f32 {{ {i}.0 }}"))
+            .collect();
         for (i, s) in scores.iter().enumerate() {
             let mut f = finding("u", &snippets[i], s, i as u32);
             if i == 4 {
@@ -455,9 +591,17 @@ mod tests {
             }
             kb.upsert(&f);
         }
-        let top: Vec<f64> = kb.top_k(Some("cart-pole"), 3).iter().map(|r| r.mean.score).collect();
+        let top: Vec<f64> = kb
+            .top_k(Some("cart-pole"), 3)
+            .iter()
+            .map(|r| r.mean.score)
+            .collect();
         assert_eq!(top, vec![0.9, 0.9, 0.5]);
-        assert_eq!(kb.top_k(Some("cart-pole"), 3)[0].first_found.iteration, 1, "ties go to the earlier finding");
+        assert_eq!(
+            kb.top_k(Some("cart-pole"), 3)[0].first_found.iteration,
+            1,
+            "ties go to the earlier finding"
+        );
         let all: Vec<f64> = kb.top_k(None, 3).iter().map(|r| r.mean.score).collect();
         assert_eq!(all, vec![0.9, 0.9, 0.7]);
         assert_eq!(kb.top_k(Some("cart-pole"), 10).len(), 4);
@@ -466,6 +610,27 @@ mod tests {
         assert_eq!(kb.records.iter().map(|r| r.prompt_uses).sum::<u32>(), 2);
         assert_eq!(kb.prune(0.6, Some("cart-pole")), 2);
         assert_eq!(kb.len(), 3);
+    }
+
+    #[test]
+    fn top_k_distinct_shows_one_record_per_name() {
+        let mut kb = KnowledgeBase::default();
+        for (name, snip, sc) in [
+            ("a", "1.0", 0.9),
+            ("a", "2.0", 0.85),
+            ("a_2", "3.0", 0.8),
+            ("b", "4.0", 0.5),
+        ] {
+            let s = score(sc);
+            kb.upsert(&finding(name, snip, &s, 1));
+        }
+        let names: Vec<&str> = kb
+            .top_k_distinct(Some("cart-pole"), 3)
+            .iter()
+            .map(|r| r.name.as_str())
+            .collect();
+        assert_eq!(names, vec!["a", "b"]);
+        assert_eq!(kb.top_k(Some("cart-pole"), 3).len(), 3);
     }
 
     #[test]
@@ -479,7 +644,10 @@ mod tests {
         let e = update(&p, |_| ()).unwrap_err();
         assert!(matches!(e, KbError::NewerVersion { found: 7, .. }), "{e}");
         assert!(e.to_string().contains("upgrade"), "{e}");
-        assert_eq!(std::fs::read_to_string(&p).unwrap(), r#"{"version": 7, "records": []}"#);
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            r#"{"version": 7, "records": []}"#
+        );
     }
 
     #[test]
@@ -487,7 +655,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("sub/kb.json");
         let s = score(0.8);
-        update(&p, |kb| kb.upsert(&finding("a", "fn a(o: &Obs) -> f32 { 1.0 }", &s, 0))).unwrap();
+        update(&p, |kb| {
+            kb.upsert(&finding("a", "fn a(o: &Obs) -> f32 { 1.0 }", &s, 0))
+        })
+        .unwrap();
         let kb = KnowledgeBase::load(&p).unwrap();
         assert_eq!(kb.len(), 1);
         assert_eq!(kb.records[0].tier(), Tier::Core);
@@ -513,7 +684,10 @@ mod tests {
     #[test]
     fn replace_ident_respects_boundaries() {
         assert_eq!(replace_ident("a_b a b_a a", "a", "X"), "a_b X b_a X");
-        assert_eq!(replace_ident("fn up(o)->f32{up_x+up}", "up", "U"), "fn U(o)->f32{up_x+U}");
+        assert_eq!(
+            replace_ident("fn up(o)->f32{up_x+up}", "up", "U"),
+            "fn U(o)->f32{up_x+U}"
+        );
         assert_eq!(replace_ident("a_bb b", "b", "X"), "a_bb X");
     }
 }

@@ -19,8 +19,17 @@ pub struct NativeReward<O: RewardObs> {
 impl<O: RewardObs> NativeReward<O> {
     /// A native reward with its declared unit names (as the validator finds them in its source).
     pub fn new(f: fn(&O) -> (f32, RewDict), units: &[String]) -> NativeReward<O> {
-        let names = units.iter().map(|u| &*Box::leak(u.clone().into_boxed_str())).collect();
-        NativeReward { f, units: units.to_vec(), names, total: Vec::new(), values: Vec::new() }
+        let names = units
+            .iter()
+            .map(|u| &*Box::leak(u.clone().into_boxed_str()))
+            .collect();
+        NativeReward {
+            f,
+            units: units.to_vec(),
+            names,
+            total: Vec::new(),
+            values: Vec::new(),
+        }
     }
 }
 
@@ -33,9 +42,21 @@ impl<O: RewardObs> RewardFn for NativeReward<O> {
         O::WIDTH
     }
 
-    fn compute(&mut self, obs: &[f32], n_envs: usize, out: &mut RewardOutput) -> Result<(), RewardError> {
-        compute_batch::<O, _>(self.f, &self.names, obs, n_envs, &mut self.total, &mut self.values)
-            .map_err(|message| RewardError::Shape { message })?;
+    fn compute(
+        &mut self,
+        obs: &[f32],
+        n_envs: usize,
+        out: &mut RewardOutput,
+    ) -> Result<(), RewardError> {
+        compute_batch::<O, _>(
+            self.f,
+            &self.names,
+            obs,
+            n_envs,
+            &mut self.total,
+            &mut self.values,
+        )
+        .map_err(|message| RewardError::Shape { message })?;
         check_output(&self.units, n_envs, &self.total, &self.values)?;
         out.n_envs = n_envs;
         std::mem::swap(&mut out.total, &mut self.total);
@@ -65,12 +86,19 @@ macro_rules! human {
 /// The human-designed rewards of `guests/human/`, built natively.
 pub mod human {
     human!(cart_pole, "cart-pole", "../../guests/human/cart_pole.rs");
-    human!(ball_balance, "ball-balance", "../../guests/human/ball_balance.rs");
+    human!(
+        ball_balance,
+        "ball-balance",
+        "../../guests/human/ball_balance.rs"
+    );
     human!(quadcopter, "quadcopter", "../../guests/human/quadcopter.rs");
 
     /// (task, source) of every human reward.
-    pub const SOURCES: &[(&str, &str)] =
-        &[(cart_pole::TASK, cart_pole::SOURCE), (ball_balance::TASK, ball_balance::SOURCE), (quadcopter::TASK, quadcopter::SOURCE)];
+    pub const SOURCES: &[(&str, &str)] = &[
+        (cart_pole::TASK, cart_pole::SOURCE),
+        (ball_balance::TASK, ball_balance::SOURCE),
+        (quadcopter::TASK, quadcopter::SOURCE),
+    ];
 
     /// The source of a task's human reward.
     pub fn source(task: &str) -> Option<&'static str> {
@@ -82,7 +110,10 @@ pub mod human {
         let units = crate::validate::validate(source(task)?).ok()?.units;
         Some(match task {
             "cart-pole" => Box::new(super::NativeReward::new(cart_pole::compute_reward, &units)),
-            "ball-balance" => Box::new(super::NativeReward::new(ball_balance::compute_reward, &units)),
+            "ball-balance" => Box::new(super::NativeReward::new(
+                ball_balance::compute_reward,
+                &units,
+            )),
             "quadcopter" => Box::new(super::NativeReward::new(quadcopter::compute_reward, &units)),
             _ => return None,
         })

@@ -10,7 +10,12 @@ pub trait RewardFn {
     /// Number of `f32` values in one environment's observation row.
     fn row_width(&self) -> usize;
     /// Computes totals and unit values for `n_envs` rows of `obs` into `out`.
-    fn compute(&mut self, obs: &[f32], n_envs: usize, out: &mut RewardOutput) -> Result<(), RewardError>;
+    fn compute(
+        &mut self,
+        obs: &[f32],
+        n_envs: usize,
+        out: &mut RewardOutput,
+    ) -> Result<(), RewardError>;
 }
 
 /// The result of one reward call, owned by the caller and reused across calls.
@@ -36,7 +41,9 @@ impl RewardOutput {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum RewardError {
     /// The call used up its fuel (CPU budget).
-    #[error("the reward used up its fuel budget of {budget} units for {n_envs} envs (an endless or very long loop?)")]
+    #[error(
+        "the reward used up its fuel budget of {budget} units for {n_envs} envs (an endless or very long loop?)"
+    )]
     Fuel {
         /// Fuel granted to the call.
         budget: u64,
@@ -91,7 +98,11 @@ pub enum RewardError {
 }
 
 fn detail_suffix(detail: &str) -> String {
-    if detail.is_empty() { String::new() } else { format!(" ({detail})") }
+    if detail.is_empty() {
+        String::new()
+    } else {
+        format!(" ({detail})")
+    }
 }
 
 impl RewardError {
@@ -111,26 +122,49 @@ impl RewardError {
     }
 
     pub(crate) fn load(message: impl fmt::Display) -> RewardError {
-        RewardError::Load { message: message.to_string() }
+        RewardError::Load {
+            message: message.to_string(),
+        }
     }
 }
 
 /// Checks a raw result against the call it answers: lengths and finiteness of every value.
-pub fn check_output(units: &[String], n_envs: usize, total: &[f32], values: &[f32]) -> Result<(), RewardError> {
+pub fn check_output(
+    units: &[String],
+    n_envs: usize,
+    total: &[f32],
+    values: &[f32],
+) -> Result<(), RewardError> {
     if total.len() != n_envs {
-        return Err(RewardError::Shape { message: format!("{} totals for {} envs", total.len(), n_envs) });
+        return Err(RewardError::Shape {
+            message: format!("{} totals for {} envs", total.len(), n_envs),
+        });
     }
     if values.len() != units.len() * n_envs {
         return Err(RewardError::Shape {
-            message: format!("{} unit values for {} units x {} envs (expected {})", values.len(), units.len(), n_envs, units.len() * n_envs),
+            message: format!(
+                "{} unit values for {} units x {} envs (expected {})",
+                values.len(),
+                units.len(),
+                n_envs,
+                units.len() * n_envs
+            ),
         });
     }
     if let Some(e) = total.iter().position(|v| !v.is_finite()) {
-        return Err(RewardError::NonFinite { unit: "total".into(), env: e, value: total[e].to_string() });
+        return Err(RewardError::NonFinite {
+            unit: "total".into(),
+            env: e,
+            value: total[e].to_string(),
+        });
     }
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
         let (u, e) = (i / n_envs.max(1), i % n_envs.max(1));
-        return Err(RewardError::NonFinite { unit: units[u].clone(), env: e, value: values[i].to_string() });
+        return Err(RewardError::NonFinite {
+            unit: units[u].clone(),
+            env: e,
+            value: values[i].to_string(),
+        });
     }
     Ok(())
 }
@@ -144,11 +178,28 @@ mod tests {
         let units = vec!["a".to_string(), "b".to_string()];
         assert!(check_output(&units, 2, &[1.0, 2.0], &[0.0; 4]).is_ok());
         let e = check_output(&units, 2, &[1.0, 2.0], &[0.0, 0.0, 0.0, f32::NAN]).unwrap_err();
-        assert_eq!(e, RewardError::NonFinite { unit: "b".into(), env: 1, value: "NaN".into() });
+        assert_eq!(
+            e,
+            RewardError::NonFinite {
+                unit: "b".into(),
+                env: 1,
+                value: "NaN".into()
+            }
+        );
         assert_eq!(e.category(), "non-finite");
         let e = check_output(&units, 2, &[f32::INFINITY, 2.0], &[0.0; 4]).unwrap_err();
         assert!(matches!(e, RewardError::NonFinite { ref unit, env: 0, .. } if unit == "total"));
-        assert_eq!(check_output(&units, 2, &[1.0], &[0.0; 4]).unwrap_err().category(), "shape");
-        assert_eq!(check_output(&units, 2, &[1.0, 1.0], &[0.0; 3]).unwrap_err().category(), "shape");
+        assert_eq!(
+            check_output(&units, 2, &[1.0], &[0.0; 4])
+                .unwrap_err()
+                .category(),
+            "shape"
+        );
+        assert_eq!(
+            check_output(&units, 2, &[1.0, 1.0], &[0.0; 3])
+                .unwrap_err()
+                .category(),
+            "shape"
+        );
     }
 }

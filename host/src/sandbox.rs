@@ -12,8 +12,8 @@
 //!   fresh one, so a trapped instance is never reused.
 
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -94,7 +94,8 @@ impl Default for SandboxLimits {
 impl SandboxLimits {
     /// The fuel budget of a call over `n_envs` environments.
     pub fn fuel_for(&self, n_envs: usize) -> u64 {
-        self.fuel_per_call.saturating_add(self.fuel_per_env.saturating_mul(n_envs as u64))
+        self.fuel_per_call
+            .saturating_add(self.fuel_per_env.saturating_mul(n_envs as u64))
     }
 }
 
@@ -109,7 +110,10 @@ pub struct SandboxOptions {
 
 impl Default for SandboxOptions {
     fn default() -> SandboxOptions {
-        SandboxOptions { fuel: true, epoch: true }
+        SandboxOptions {
+            fuel: true,
+            epoch: true,
+        }
     }
 }
 
@@ -142,7 +146,9 @@ pub struct Sandbox {
 
 impl std::fmt::Debug for Sandbox {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sandbox").field("options", &self.inner.options).finish()
+        f.debug_struct("Sandbox")
+            .field("options", &self.inner.options)
+            .finish()
     }
 }
 
@@ -162,7 +168,8 @@ impl Sandbox {
             .max_wasm_stack(512 << 10);
         let engine = Engine::new(&cfg).map_err(|e| RewardError::load(format!("engine: {e}")))?;
         let mut linker = Linker::new(&engine);
-        wasmtime_wasi::p2::add_to_linker_sync(&mut linker).map_err(|e| RewardError::load(format!("linking WASI: {e}")))?;
+        wasmtime_wasi::p2::add_to_linker_sync(&mut linker)
+            .map_err(|e| RewardError::load(format!("linking WASI: {e}")))?;
         let ticker = options.epoch.then(|| {
             let stop = Arc::new(AtomicBool::new(false));
             let weak = engine.weak();
@@ -179,9 +186,19 @@ impl Sandbox {
                     }
                 })
                 .expect("spawning the epoch ticker thread");
-            Ticker { stop, handle: Some(handle) }
+            Ticker {
+                stop,
+                handle: Some(handle),
+            }
         });
-        Ok(Sandbox { inner: Arc::new(Inner { engine, linker, options, _ticker: ticker }) })
+        Ok(Sandbox {
+            inner: Arc::new(Inner {
+                engine,
+                linker,
+                options,
+                _ticker: ticker,
+            }),
+        })
     }
 
     /// The engine options.
@@ -192,19 +209,26 @@ impl Sandbox {
     /// A fingerprint of the engine (wasmtime version and configuration) for cache keys of
     /// precompiled artefacts.
     pub fn fingerprint(&self) -> String {
-        format!("wasmtime-48.0.11;fuel={};epoch={};nan-canon;no-relaxed-simd;stack=512k", self.inner.options.fuel, self.inner.options.epoch)
+        format!(
+            "wasmtime-48.0.11;fuel={};epoch={};nan-canon;no-relaxed-simd;stack=512k",
+            self.inner.options.fuel, self.inner.options.epoch
+        )
     }
 
     /// Compiles a component binary to native code (about 0.1 s for a reward).
     fn compile(&self, bytes: &[u8]) -> Result<Component, RewardError> {
-        Component::from_binary(&self.inner.engine, bytes).map_err(|e| RewardError::load(format!("not a valid component: {e:#}")))
+        Component::from_binary(&self.inner.engine, bytes)
+            .map_err(|e| RewardError::load(format!("not a valid component: {e:#}")))
     }
 
     /// The names of everything a component imports (for diagnostics).
     pub fn imports_of(&self, bytes: &[u8]) -> Result<Vec<String>, RewardError> {
         let component = self.compile(bytes)?;
         let ty = component.component_type();
-        Ok(ty.imports(&self.inner.engine).map(|(name, _)| name.to_string()).collect())
+        Ok(ty
+            .imports(&self.inner.engine)
+            .map(|(name, _)| name.to_string())
+            .collect())
     }
 
     /// Loads a reward component from its bytes.
@@ -214,14 +238,24 @@ impl Sandbox {
     }
 
     /// Loads a reward component from a `.wasm` file.
-    pub fn load_file(&self, path: &Path, limits: SandboxLimits) -> Result<RewardPlugin, RewardError> {
-        let bytes = std::fs::read(path).map_err(|e| RewardError::load(format!("cannot read {}: {e}", path.display())))?;
+    pub fn load_file(
+        &self,
+        path: &Path,
+        limits: SandboxLimits,
+    ) -> Result<RewardPlugin, RewardError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| RewardError::load(format!("cannot read {}: {e}", path.display())))?;
         self.load(&bytes, limits)
     }
 
     /// Loads a reward component, reusing wasmtime's precompiled artefact for the same bytes and
     /// engine from `cache_dir` (written there on first load, atomically).
-    pub fn load_cached(&self, bytes: &[u8], limits: SandboxLimits, cache_dir: &Path) -> Result<RewardPlugin, RewardError> {
+    pub fn load_cached(
+        &self,
+        bytes: &[u8],
+        limits: SandboxLimits,
+        cache_dir: &Path,
+    ) -> Result<RewardPlugin, RewardError> {
         let key = crate::hash::sha256_hex(&[bytes, self.fingerprint().as_bytes()]);
         let path = cache_dir.join(format!("{key}.cwasm"));
         if path.is_file() {
@@ -267,12 +301,19 @@ pub struct RewardPlugin {
 
 impl std::fmt::Debug for RewardPlugin {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RewardPlugin").field("info", &self.info).field("limits", &self.limits).finish()
+        f.debug_struct("RewardPlugin")
+            .field("info", &self.info)
+            .field("limits", &self.limits)
+            .finish()
     }
 }
 
 impl RewardPlugin {
-    fn new(sandbox: Sandbox, component: Component, limits: SandboxLimits) -> Result<RewardPlugin, RewardError> {
+    fn new(
+        sandbox: Sandbox,
+        component: Component,
+        limits: SandboxLimits,
+    ) -> Result<RewardPlugin, RewardError> {
         check_imports(&sandbox.inner.engine, &component)?;
         let pre = sandbox
             .inner
@@ -280,21 +321,35 @@ impl RewardPlugin {
             .instantiate_pre(&component)
             .map_err(|e| RewardError::load(format!("cannot link the component: {e:#}")))?;
         let pre = bindings::RewardPre::new(pre).map_err(|e| {
-            RewardError::load(format!("the component does not export the `reward` world of wit/reward.wit: {e:#}"))
+            RewardError::load(format!(
+                "the component does not export the `reward` world of wit/reward.wit: {e:#}"
+            ))
         })?;
         let mut plugin = RewardPlugin {
             sandbox,
             pre,
-            info: Arc::new(PluginInfo { task: String::new(), layout_hash: String::new(), row_width: 0, units: Vec::new() }),
+            info: Arc::new(PluginInfo {
+                task: String::new(),
+                layout_hash: String::new(),
+                row_width: 0,
+                units: Vec::new(),
+            }),
             limits,
         };
         let mut live = plugin.instantiate()?;
         let fuel = plugin.limits.fuel_per_call;
-        prepare_call(&mut live.store, fuel, &plugin.limits, plugin.sandbox.inner.options)?;
-        let raw = live
-            .world
-            .call_info(&mut live.store)
-            .map_err(|e| RewardError::load(format!("`info` failed: {}", classify(e, &live, &plugin.limits, 0, fuel))))?;
+        prepare_call(
+            &mut live.store,
+            fuel,
+            &plugin.limits,
+            plugin.sandbox.inner.options,
+        )?;
+        let raw = live.world.call_info(&mut live.store).map_err(|e| {
+            RewardError::load(format!(
+                "`info` failed: {}",
+                classify(e, &live, &plugin.limits, 0, fuel)
+            ))
+        })?;
         plugin.info = Arc::new(check_info(raw)?);
         Ok(plugin)
     }
@@ -311,14 +366,25 @@ impl RewardPlugin {
 
     /// A copy of this plugin with other limits.
     pub fn with_limits(&self, limits: SandboxLimits) -> RewardPlugin {
-        RewardPlugin { limits, ..self.clone() }
+        RewardPlugin {
+            limits,
+            ..self.clone()
+        }
     }
 
     /// Refuses the plugin unless it was built for `task` with layout `layout_hash`.
-    pub fn check_layout(&self, task: &str, layout_hash: &str, row_width: usize) -> Result<(), RewardError> {
+    pub fn check_layout(
+        &self,
+        task: &str,
+        layout_hash: &str,
+        row_width: usize,
+    ) -> Result<(), RewardError> {
         let i = &self.info;
         if i.task != task {
-            return Err(RewardError::load(format!("the component was built for task `{}`, not `{task}`", i.task)));
+            return Err(RewardError::load(format!(
+                "the component was built for task `{}`, not `{task}`",
+                i.task
+            )));
         }
         if i.layout_hash != layout_hash || i.row_width != row_width {
             return Err(RewardError::load(format!(
@@ -334,7 +400,11 @@ impl RewardPlugin {
 
     /// A new instance with its own store, for one worker.
     pub fn instance(&self) -> RewardInstance {
-        RewardInstance { plugin: self.clone(), live: None, last_fuel_used: 0 }
+        RewardInstance {
+            plugin: self.clone(),
+            live: None,
+            last_fuel_used: 0,
+        }
     }
 
     fn instantiate(&self) -> Result<Live, RewardError> {
@@ -350,19 +420,38 @@ impl RewardPlugin {
                 .build(),
             hit: false,
         };
-        let mut store = Store::new(&self.sandbox.inner.engine, HostState { wasi, table: ResourceTable::new(), limits });
+        let mut store = Store::new(
+            &self.sandbox.inner.engine,
+            HostState {
+                wasi,
+                table: ResourceTable::new(),
+                limits,
+            },
+        );
         store.limiter(|s| &mut s.limits);
-        prepare_call(&mut store, self.limits.fuel_per_call, &self.limits, self.sandbox.inner.options)?;
+        prepare_call(
+            &mut store,
+            self.limits.fuel_per_call,
+            &self.limits,
+            self.sandbox.inner.options,
+        )?;
         let world = match self.pre.instantiate(&mut store) {
             Ok(w) => w,
             Err(e) => {
                 if store.data().limits.hit {
-                    return Err(RewardError::Memory { limit_bytes: self.limits.max_memory_bytes, detail: "at instantiation".into() });
+                    return Err(RewardError::Memory {
+                        limit_bytes: self.limits.max_memory_bytes,
+                        detail: "at instantiation".into(),
+                    });
                 }
                 return Err(RewardError::load(format!("instantiation failed: {e:#}")));
             }
         };
-        Ok(Live { store, world, stderr })
+        Ok(Live {
+            store,
+            world,
+            stderr,
+        })
     }
 }
 
@@ -385,7 +474,11 @@ fn check_imports(engine: &Engine, component: &Component) -> Result<(), RewardErr
     } else {
         Err(RewardError::load(format!(
             "the component imports {} outside the allow-list (only wasi:io and wasi:cli, with nothing granted): {}",
-            if refused.len() == 1 { "an interface" } else { "interfaces" },
+            if refused.len() == 1 {
+                "an interface"
+            } else {
+                "interfaces"
+            },
             refused.join(", ")
         )))
     }
@@ -402,15 +495,24 @@ fn check_info(raw: RewardInfo) -> Result<PluginInfo, RewardError> {
         return Err(RewardError::load("the component reports a row width of 0"));
     }
     for (i, u) in raw.units.iter().enumerate() {
-        let ok = !u.is_empty() && u.len() <= 64 && u.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let ok = !u.is_empty()
+            && u.len() <= 64
+            && u.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
         if !ok {
-            return Err(RewardError::load(format!("unit name {u:?} is not 1-64 characters of [A-Za-z0-9_]")));
+            return Err(RewardError::load(format!(
+                "unit name {u:?} is not 1-64 characters of [A-Za-z0-9_]"
+            )));
         }
         if raw.units[..i].contains(u) {
             return Err(RewardError::load(format!("unit name {u:?} appears twice")));
         }
     }
-    Ok(PluginInfo { task: raw.task, layout_hash: raw.layout_hash, row_width: raw.row_width as usize, units: raw.units })
+    Ok(PluginInfo {
+        task: raw.task,
+        layout_hash: raw.layout_hash,
+        row_width: raw.row_width as usize,
+        units: raw.units,
+    })
 }
 
 struct HostState {
@@ -421,7 +523,10 @@ struct HostState {
 
 impl WasiView for HostState {
     fn ctx(&mut self) -> WasiCtxView<'_> {
-        WasiCtxView { ctx: &mut self.wasi, table: &mut self.table }
+        WasiCtxView {
+            ctx: &mut self.wasi,
+            table: &mut self.table,
+        }
     }
 }
 
@@ -432,13 +537,23 @@ struct Limits {
 }
 
 impl ResourceLimiter for Limits {
-    fn memory_growing(&mut self, current: usize, desired: usize, maximum: Option<usize>) -> wasmtime::Result<bool> {
+    fn memory_growing(
+        &mut self,
+        current: usize,
+        desired: usize,
+        maximum: Option<usize>,
+    ) -> wasmtime::Result<bool> {
         let ok = self.inner.memory_growing(current, desired, maximum)?;
         self.hit |= !ok;
         Ok(ok)
     }
 
-    fn table_growing(&mut self, current: usize, desired: usize, maximum: Option<usize>) -> wasmtime::Result<bool> {
+    fn table_growing(
+        &mut self,
+        current: usize,
+        desired: usize,
+        maximum: Option<usize>,
+    ) -> wasmtime::Result<bool> {
         let ok = self.inner.table_growing(current, desired, maximum)?;
         self.hit |= !ok;
         Ok(ok)
@@ -451,9 +566,16 @@ struct Live {
     stderr: MemoryOutputPipe,
 }
 
-fn prepare_call(store: &mut Store<HostState>, fuel: u64, limits: &SandboxLimits, options: SandboxOptions) -> Result<(), RewardError> {
+fn prepare_call(
+    store: &mut Store<HostState>,
+    fuel: u64,
+    limits: &SandboxLimits,
+    options: SandboxOptions,
+) -> Result<(), RewardError> {
     if options.fuel {
-        store.set_fuel(fuel).map_err(|e| RewardError::load(format!("fuel: {e}")))?;
+        store
+            .set_fuel(fuel)
+            .map_err(|e| RewardError::load(format!("fuel: {e}")))?;
     }
     if options.epoch {
         let ticks = limits.wall_clock_ms.div_ceil(TICK.as_millis() as u64) + 1;
@@ -463,23 +585,40 @@ fn prepare_call(store: &mut Store<HostState>, fuel: u64, limits: &SandboxLimits,
 }
 
 /// Turns a failed call into its category.
-fn classify(e: wasmtime::Error, live: &Live, limits: &SandboxLimits, n_envs: usize, budget: u64) -> RewardError {
-    let stderr = String::from_utf8_lossy(&live.stderr.contents()).trim().to_string();
+fn classify(
+    e: wasmtime::Error,
+    live: &Live,
+    limits: &SandboxLimits,
+    n_envs: usize,
+    budget: u64,
+) -> RewardError {
+    let stderr = String::from_utf8_lossy(&live.stderr.contents())
+        .trim()
+        .to_string();
     if live.store.data().limits.hit {
-        return RewardError::Memory { limit_bytes: limits.max_memory_bytes, detail: first_lines(&stderr, 3) };
+        return RewardError::Memory {
+            limit_bytes: limits.max_memory_bytes,
+            detail: first_lines(&stderr, 3),
+        };
     }
     if let Some(exit) = e.downcast_ref::<wasmtime_wasi::I32Exit>() {
-        return RewardError::Panic { message: format!("the component called exit({})", exit.0) };
+        return RewardError::Panic {
+            message: format!("the component called exit({})", exit.0),
+        };
     }
     match e.downcast_ref::<Trap>() {
         Some(Trap::OutOfFuel) => RewardError::Fuel { budget, n_envs },
-        Some(Trap::Interrupt) => RewardError::Timeout { limit_ms: limits.wall_clock_ms },
+        Some(Trap::Interrupt) => RewardError::Timeout {
+            limit_ms: limits.wall_clock_ms,
+        },
         Some(Trap::StackOverflow) => RewardError::Stack,
         Some(trap) => {
             let message = panic_message(&stderr).unwrap_or_else(|| format!("wasm trap: {trap}"));
             RewardError::Panic { message }
         }
-        None => RewardError::Panic { message: panic_message(&stderr).unwrap_or_else(|| format!("{e:#}")) },
+        None => RewardError::Panic {
+            message: panic_message(&stderr).unwrap_or_else(|| format!("{e:#}")),
+        },
     }
 }
 
@@ -492,8 +631,15 @@ fn panic_message(stderr: &str) -> Option<String> {
         Some(p) => {
             let rest = &stderr[p + "panicked at ".len()..];
             let (location, message) = rest.split_once('\n').unwrap_or((rest, ""));
-            let message: Vec<&str> = message.lines().take_while(|l| !l.starts_with("note:")).collect();
-            format!("{} (at {})", message.join(" ").trim(), location.trim_end_matches(':'))
+            let message: Vec<&str> = message
+                .lines()
+                .take_while(|l| !l.starts_with("note:"))
+                .collect();
+            format!(
+                "{} (at {})",
+                message.join(" ").trim(),
+                location.trim_end_matches(':')
+            )
         }
         None => first_lines(stderr, 3),
     };
@@ -532,14 +678,24 @@ impl RewardFn for RewardInstance {
         self.plugin.info.row_width
     }
 
-    fn compute(&mut self, obs: &[f32], n_envs: usize, out: &mut RewardOutput) -> Result<(), RewardError> {
+    fn compute(
+        &mut self,
+        obs: &[f32],
+        n_envs: usize,
+        out: &mut RewardOutput,
+    ) -> Result<(), RewardError> {
         let width = self.plugin.info.row_width;
         if obs.len() != n_envs * width {
             return Err(RewardError::Shape {
-                message: format!("observation batch has {} values, expected {n_envs} envs x {width}", obs.len()),
+                message: format!(
+                    "observation batch has {} values, expected {n_envs} envs x {width}",
+                    obs.len()
+                ),
             });
         }
-        let n = u32::try_from(n_envs).map_err(|_| RewardError::Shape { message: format!("{n_envs} envs is too many") })?;
+        let n = u32::try_from(n_envs).map_err(|_| RewardError::Shape {
+            message: format!("{n_envs} envs is too many"),
+        })?;
         let live = match self.live.take() {
             Some(l) => l,
             None => self.plugin.instantiate()?,
@@ -554,11 +710,17 @@ impl RewardFn for RewardInstance {
             Ok(Err(message)) => {
                 // The guest refused the call; its store is intact and may be kept.
                 self.live = Some(live);
-                return Err(RewardError::Shape { message: format!("the component refused the batch: {message}") });
+                return Err(RewardError::Shape {
+                    message: format!("the component refused the batch: {message}"),
+                });
             }
             Err(e) => return Err(classify(e, &live, &self.plugin.limits, n_envs, budget)),
         };
-        self.last_fuel_used = if options.fuel { budget - live.store.get_fuel().unwrap_or(0) } else { 0 };
+        self.last_fuel_used = if options.fuel {
+            budget - live.store.get_fuel().unwrap_or(0)
+        } else {
+            0
+        };
         self.live = Some(live);
         check_output(&self.plugin.info.units, n_envs, &batch.total, &batch.units)?;
         out.n_envs = n_envs;
@@ -577,7 +739,10 @@ mod tests {
         let s = "thread '<unnamed>' panicked at candidate.rs:3:5:\nboom 42\nnote: run with `RUST_BACKTRACE=1`";
         assert_eq!(panic_message(s).unwrap(), "boom 42 (at candidate.rs:3:5)");
         assert_eq!(panic_message(""), None);
-        assert_eq!(panic_message("memory allocation of 5 bytes failed").unwrap(), "memory allocation of 5 bytes failed");
+        assert_eq!(
+            panic_message("memory allocation of 5 bytes failed").unwrap(),
+            "memory allocation of 5 bytes failed"
+        );
     }
 
     #[test]
@@ -585,7 +750,10 @@ mod tests {
         let l = SandboxLimits::default();
         assert_eq!(l.fuel_for(0), l.fuel_per_call);
         assert_eq!(l.fuel_for(10), l.fuel_per_call + 10 * l.fuel_per_env);
-        let huge = SandboxLimits { fuel_per_env: u64::MAX, ..SandboxLimits::default() };
+        let huge = SandboxLimits {
+            fuel_per_env: u64::MAX,
+            ..SandboxLimits::default()
+        };
         assert_eq!(huge.fuel_for(3), u64::MAX);
     }
 }

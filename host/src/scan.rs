@@ -20,7 +20,13 @@ pub fn mask(src: &str) -> String {
     let out: Vec<u8> = src
         .bytes()
         .zip(&classes)
-        .map(|(c, class)| if *class == Class::Code || c == b'\n' { c } else { b' ' })
+        .map(|(c, class)| {
+            if *class == Class::Code || c == b'\n' {
+                c
+            } else {
+                b' '
+            }
+        })
         .collect();
     // Only whole characters were blanked, so the bytes are still UTF-8; be defensive anyway.
     String::from_utf8(out).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned())
@@ -61,7 +67,9 @@ fn classify(src: &str) -> Vec<Class> {
             i = j;
         } else if let Some((open, hashes)) = raw_string_start(b, i, is_ident) {
             // r"..", r#".."#, br#".."#: ends at a quote followed by the same number of hashes.
-            let closes = |j: usize| b[j] == b'"' && j + hashes < n && b[j + 1..=j + hashes].iter().all(|&h| h == b'#');
+            let closes = |j: usize| {
+                b[j] == b'"' && j + hashes < n && b[j + 1..=j + hashes].iter().all(|&h| h == b'#')
+            };
             let end = (open + 1..n).find(|&j| closes(j)).unwrap_or(n);
             mark(open + 1, end, Class::Literal);
             i = (end + 1 + hashes).min(n);
@@ -206,7 +214,8 @@ mod tests {
 
     #[test]
     fn masks_comments_and_literals_keeping_length() {
-        let src = "let s = \"a { b\"; // }\n/* { /* } */ } */ let c = '{'; let l: &'a str = r#\"}\"#;";
+        let src =
+            "let s = \"a { b\"; // }\n/* { /* } */ } */ let c = '{'; let l: &'a str = r#\"}\"#;";
         let m = mask(src);
         assert_eq!(m.len(), src.len());
         assert!(!m.contains('}') && !m.contains('{'), "{m}");
@@ -223,7 +232,9 @@ mod tests {
 
     #[test]
     fn unterminated_input_never_panics() {
-        for s in ["\"abc", "/* open", "r#\"abc", "'", "'\\", "b", "br#", "é'", "'é"] {
+        for s in [
+            "\"abc", "/* open", "r#\"abc", "'", "'\\", "b", "br#", "é'", "'é",
+        ] {
             let m = mask(s);
             assert_eq!(m.len(), s.len());
         }
@@ -234,7 +245,10 @@ mod tests {
         let m = mask("f(a, (b, c), [d, e], {g, h}) x");
         let close = matching_close(&m, 1).unwrap();
         assert_eq!(&m[close..close + 1], ")");
-        let parts: Vec<&str> = split_top_level(&m, 2, close, b',').into_iter().map(|(a, b)| m[a..b].trim()).collect();
+        let parts: Vec<&str> = split_top_level(&m, 2, close, b',')
+            .into_iter()
+            .map(|(a, b)| m[a..b].trim())
+            .collect();
         assert_eq!(parts, vec!["a", "(b, c)", "[d, e]", "{g, h}"]);
     }
 
@@ -243,7 +257,10 @@ mod tests {
         let a = normalize_code("let x = a + b; // why\nlet  y=\"a  b\";");
         let b = normalize_code("let x=a+b;\n/* note */ let y = \"a  b\" ;");
         assert_eq!(a, b);
-        assert_ne!(normalize_code("let y = \"a b\";"), normalize_code("let y = \"ab\";"));
+        assert_ne!(
+            normalize_code("let y = \"a b\";"),
+            normalize_code("let y = \"ab\";")
+        );
         assert_ne!(normalize_code("a b"), normalize_code("ab"));
     }
 

@@ -70,7 +70,12 @@ pub struct ScoreConfig {
 
 impl Default for ScoreConfig {
     fn default() -> ScoreConfig {
-        ScoreConfig { weights: [0.4, 0.2, 0.2, 0.2], cv_target: 0.4, trend_segments: 5, drop: Vec::new() }
+        ScoreConfig {
+            weights: [0.4, 0.2, 0.2, 0.2],
+            cv_target: 0.4,
+            trend_segments: 5,
+            drop: Vec::new(),
+        }
     }
 }
 
@@ -183,8 +188,10 @@ pub fn parse_log(text: &str) -> Result<Vec<LogRow>, LogError> {
         if line.trim().is_empty() {
             continue;
         }
-        let row: LogRow =
-            serde_json::from_str(line).map_err(|e| LogError::Parse { line: i + 1, message: e.to_string() })?;
+        let row: LogRow = serde_json::from_str(line).map_err(|e| LogError::Parse {
+            line: i + 1,
+            message: e.to_string(),
+        })?;
         rows.push(row);
     }
     if rows.is_empty() {
@@ -195,7 +202,10 @@ pub fn parse_log(text: &str) -> Result<Vec<LogRow>, LogError> {
 
 /// Reads a training log file.
 pub fn read_log(path: &Path) -> Result<Vec<LogRow>, LogError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LogError::Io { path: path.display().to_string(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| LogError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     parse_log(&text)
 }
 
@@ -208,12 +218,14 @@ pub fn score_log(rows: &[LogRow], cfg: &ScoreConfig) -> BTreeMap<String, UnitSco
     for name in names {
         let (mut p, mut u, mut r) = (Vec::new(), Vec::new(), Vec::new());
         for row in rows {
-            if let Some(&v) = row.units.get(name) {
-                if v.is_finite() && row.tps.is_finite() && row.total_reward.is_finite() {
-                    p.push(row.tps);
-                    u.push(v);
-                    r.push(row.total_reward);
-                }
+            if let Some(&v) = row.units.get(name)
+                && v.is_finite()
+                && row.tps.is_finite()
+                && row.total_reward.is_finite()
+            {
+                p.push(row.tps);
+                u.push(v);
+                r.push(row.total_reward);
             }
         }
         out.insert(name.clone(), score_series(&p, &u, &r, cfg));
@@ -223,9 +235,21 @@ pub fn score_log(rows: &[LogRow], cfg: &ScoreConfig) -> BTreeMap<String, UnitSco
 
 /// Scores one unit from aligned series: performance `p`, unit values `u`, total reward `r`.
 pub fn score_series(p: &[f64], u: &[f64], r: &[f64], cfg: &ScoreConfig) -> UnitScore {
-    let s = [s1(p, u), s2(u, cfg.cv_target), s3(u, r), s4(u, cfg.trend_segments)];
+    let s = [
+        s1(p, u),
+        s2(u, cfg.cv_target),
+        s3(u, r),
+        s4(u, cfg.trend_segments),
+    ];
     let score = combine(&s, cfg);
-    UnitScore { s1: s[0], s2: s[1], s3: s[2], s4: s[3], score, tier: Tier::of(score) }
+    UnitScore {
+        s1: s[0],
+        s2: s[1],
+        s3: s[2],
+        s4: s[3],
+        score,
+        tier: Tier::of(score),
+    }
 }
 
 /// The weighted score of the four dimensions with the dropped ones left out and the rest
@@ -243,13 +267,21 @@ pub fn combine(s: &[f64; 4], cfg: &ScoreConfig) -> f64 {
 }
 
 fn mean(x: &[f64]) -> f64 {
-    if x.is_empty() { 0.0 } else { x.iter().sum::<f64>() / x.len() as f64 }
+    if x.is_empty() {
+        0.0
+    } else {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
 }
 
 /// Population standard deviation.
 fn std(x: &[f64]) -> f64 {
     let m = mean(x);
-    if x.is_empty() { 0.0 } else { (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / x.len() as f64).sqrt() }
+    if x.is_empty() {
+        0.0
+    } else {
+        (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / x.len() as f64).sqrt()
+    }
 }
 
 fn is_constant(x: &[f64]) -> bool {
@@ -264,7 +296,12 @@ pub fn s1(p: &[f64], u: &[f64]) -> f64 {
         return 0.0;
     }
     let (mp, mu) = (mean(p), mean(u));
-    let cov: f64 = p.iter().zip(u).map(|(a, b)| (a - mp) * (b - mu)).sum::<f64>() / n as f64;
+    let cov: f64 = p
+        .iter()
+        .zip(u)
+        .map(|(a, b)| (a - mp) * (b - mu))
+        .sum::<f64>()
+        / n as f64;
     let r = cov / (std(p) * std(u));
     if r.is_finite() { r.abs().min(1.0) } else { 0.0 }
 }
@@ -342,9 +379,16 @@ mod tests {
         // std U = sqrt((10.5625+1.5625+.5625+14.0625)/4) = sqrt(6.6875). r = 2.875/sqrt(8.359375).
         let r = 2.875 / (1.25f64 * 6.6875).sqrt();
         assert!(close(s1(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 6.0, 9.0]), r));
-        assert!(close(s1(&[1.0, 2.0, 3.0, 4.0], &[-2.0, -4.0, -6.0, -9.0]), r), "sign is dropped");
+        assert!(
+            close(s1(&[1.0, 2.0, 3.0, 4.0], &[-2.0, -4.0, -6.0, -9.0]), r),
+            "sign is dropped"
+        );
         assert_eq!(s1(&[1.0, 2.0, 3.0], &[5.0, 5.0, 5.0]), 0.0, "constant unit");
-        assert_eq!(s1(&[7.0, 7.0, 7.0], &[1.0, 2.0, 3.0]), 0.0, "constant performance");
+        assert_eq!(
+            s1(&[7.0, 7.0, 7.0], &[1.0, 2.0, 3.0]),
+            0.0,
+            "constant performance"
+        );
         assert_eq!(s1(&[1.0], &[1.0]), 0.0);
     }
 
@@ -402,7 +446,10 @@ mod tests {
         assert!((s4(&[1.0, 2.0], 5) - want2).abs() < 1e-9);
         assert_eq!(s4(&[3.0], 5), 0.5);
         assert_eq!(s4(&[], 5), 0.5);
-        assert!((s4(&[2.0, 2.0, 2.0, 2.0, 2.0, 2.0], 5) - 0.5).abs() < 1e-12, "constant: no trend");
+        assert!(
+            (s4(&[2.0, 2.0, 2.0, 2.0, 2.0, 2.0], 5) - 0.5).abs() < 1e-12,
+            "constant: no trend"
+        );
     }
 
     #[test]
@@ -410,9 +457,15 @@ mod tests {
         let cfg = ScoreConfig::default();
         let s = [1.0, 0.5, 0.5, 0.5];
         assert!(close(combine(&s, &cfg), 0.4 + 0.3));
-        let drop1 = ScoreConfig { drop: vec![Dim::S1], ..ScoreConfig::default() };
+        let drop1 = ScoreConfig {
+            drop: vec![Dim::S1],
+            ..ScoreConfig::default()
+        };
         assert!(close(combine(&s, &drop1), 0.5), "renormalised over S2..S4");
-        let drop2 = ScoreConfig { drop: vec![Dim::S2], ..ScoreConfig::default() };
+        let drop2 = ScoreConfig {
+            drop: vec![Dim::S2],
+            ..ScoreConfig::default()
+        };
         assert!(close(combine(&s, &drop2), (0.4 + 0.1 + 0.1) / 0.8));
         assert_eq!(Tier::of(0.8), Tier::Core);
         assert_eq!(Tier::of(0.79), Tier::Auxiliary);
@@ -432,13 +485,17 @@ mod tests {
         assert!(close(scores["a"].s1, 1.0));
         // b appears at P = 1 and 3 with U = 5, 4: perfectly anti-correlated on its rows.
         assert!(close(scores["b"].s1, 1.0));
-        assert!(close(scores["b"].s3, (-2.0f64 * (1.0f64 / (1.0 + EPS) - 1.0).powi(2) / 9.0).exp()));
+        assert!(close(
+            scores["b"].s3,
+            (-2.0f64 * (1.0f64 / (1.0 + EPS) - 1.0).powi(2) / 9.0).exp()
+        ));
     }
 
     #[test]
     fn bad_logs_are_errors_with_line_numbers() {
         assert!(matches!(parse_log(""), Err(LogError::Empty)));
-        let e = parse_log("{\"iteration\":0,\"tps\":1,\"total_reward\":1}\nnot json\n").unwrap_err();
+        let e =
+            parse_log("{\"iteration\":0,\"tps\":1,\"total_reward\":1}\nnot json\n").unwrap_err();
         assert!(e.to_string().starts_with("line 2:"), "{e}");
     }
 }

@@ -46,7 +46,11 @@ pub fn extract_code(text: &str) -> Result<String, ExtractError> {
     }
     let blocks = fenced_blocks(text)?;
     let rusty: Vec<&Block> = blocks.iter().filter(|b| b.is_rust()).collect();
-    if let Some(b) = rusty.iter().find(|b| b.body.contains("compute_reward")).or(rusty.first()) {
+    if let Some(b) = rusty
+        .iter()
+        .find(|b| b.body.contains("compute_reward"))
+        .or(rusty.first())
+    {
         return Ok(b.body.clone());
     }
     if text.contains("fn compute_reward") {
@@ -75,12 +79,19 @@ fn fenced_blocks(text: &str) -> Result<Vec<Block>, ExtractError> {
         let ticks = trimmed.chars().take_while(|&c| c == '`').count();
         match &open {
             None if ticks >= 3 => {
-                let lang = trimmed[ticks..].trim().split(|c: char| c.is_whitespace() || c == ',').next().unwrap_or("");
+                let lang = trimmed[ticks..]
+                    .trim()
+                    .split(|c: char| c.is_whitespace() || c == ',')
+                    .next()
+                    .unwrap_or("");
                 open = Some((i + 1, lang.to_ascii_lowercase(), ticks));
                 body.clear();
             }
             Some((_, lang, n)) if ticks >= *n && trimmed[ticks..].trim().is_empty() => {
-                blocks.push(Block { lang: lang.clone(), body: std::mem::take(&mut body) });
+                blocks.push(Block {
+                    lang: lang.clone(),
+                    body: std::mem::take(&mut body),
+                });
                 open = None;
             }
             Some(_) => {
@@ -92,7 +103,9 @@ fn fenced_blocks(text: &str) -> Result<Vec<Block>, ExtractError> {
     }
     if let Some((line, lang, _)) = open {
         // A cut-off block only matters when it is where the code is.
-        if (lang.is_empty() || lang == "rust" || lang == "rs") && !blocks.iter().any(|b| b.is_rust()) {
+        if (lang.is_empty() || lang == "rust" || lang == "rs")
+            && !blocks.iter().any(|b| b.is_rust())
+        {
             return Err(ExtractError::Unterminated { line });
         }
     }
@@ -106,12 +119,16 @@ mod tests {
     #[test]
     fn takes_the_rust_block_with_compute_reward() {
         let reply = "Here is a helper:\n```rust\nfn helper() {}\n```\nAnd the reward:\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) { todo!() }\n```\nDone.";
-        assert_eq!(extract_code(reply).unwrap(), "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { todo!() }\n");
+        assert_eq!(
+            extract_code(reply).unwrap(),
+            "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { todo!() }\n"
+        );
     }
 
     #[test]
     fn skips_blocks_in_other_languages() {
-        let reply = "```python\ndef compute_reward(): pass\n```\n```rs\nfn compute_reward() {}\n```";
+        let reply =
+            "```python\ndef compute_reward(): pass\n```\n```rs\nfn compute_reward() {}\n```";
         assert_eq!(extract_code(reply).unwrap(), "fn compute_reward() {}\n");
     }
 
@@ -124,9 +141,20 @@ mod tests {
     #[test]
     fn says_why_there_is_no_code() {
         assert_eq!(extract_code("  \n"), Err(ExtractError::Empty));
-        assert_eq!(extract_code("I cannot help with that."), Err(ExtractError::NoCode));
+        assert_eq!(
+            extract_code("I cannot help with that."),
+            Err(ExtractError::NoCode)
+        );
         let cut = "Sure!\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let x =";
-        assert_eq!(extract_code(cut), Err(ExtractError::Unterminated { line: 2 }));
-        assert!(extract_code(cut).unwrap_err().to_string().contains("truncated"));
+        assert_eq!(
+            extract_code(cut),
+            Err(ExtractError::Unterminated { line: 2 })
+        );
+        assert!(
+            extract_code(cut)
+                .unwrap_err()
+                .to_string()
+                .contains("truncated")
+        );
     }
 }

@@ -16,15 +16,42 @@ pub const WIT_BINDGEN_REQ: &str = "=0.57.1";
 
 /// Files of the SDK as embedded in this binary: (path in the workspace, contents).
 pub const SDK_FILES: &[(&str, &str)] = &[
-    ("guests/sdk/src/lib.rs", include_str!("../../guests/sdk/src/lib.rs")),
-    ("guests/sdk/src/batch.rs", include_str!("../../guests/sdk/src/batch.rs")),
-    ("guests/sdk/src/dict.rs", include_str!("../../guests/sdk/src/dict.rs")),
-    ("guests/sdk/src/export.rs", include_str!("../../guests/sdk/src/export.rs")),
-    ("guests/sdk/src/math.rs", include_str!("../../guests/sdk/src/math.rs")),
-    ("guests/sdk/src/obs/mod.rs", include_str!("../../guests/sdk/src/obs/mod.rs")),
-    ("guests/sdk/src/obs/cart_pole.rs", include_str!("../../guests/sdk/src/obs/cart_pole.rs")),
-    ("guests/sdk/src/obs/ball_balance.rs", include_str!("../../guests/sdk/src/obs/ball_balance.rs")),
-    ("guests/sdk/src/obs/quadcopter.rs", include_str!("../../guests/sdk/src/obs/quadcopter.rs")),
+    (
+        "guests/sdk/src/lib.rs",
+        include_str!("../../guests/sdk/src/lib.rs"),
+    ),
+    (
+        "guests/sdk/src/batch.rs",
+        include_str!("../../guests/sdk/src/batch.rs"),
+    ),
+    (
+        "guests/sdk/src/dict.rs",
+        include_str!("../../guests/sdk/src/dict.rs"),
+    ),
+    (
+        "guests/sdk/src/export.rs",
+        include_str!("../../guests/sdk/src/export.rs"),
+    ),
+    (
+        "guests/sdk/src/math.rs",
+        include_str!("../../guests/sdk/src/math.rs"),
+    ),
+    (
+        "guests/sdk/src/obs/mod.rs",
+        include_str!("../../guests/sdk/src/obs/mod.rs"),
+    ),
+    (
+        "guests/sdk/src/obs/cart_pole.rs",
+        include_str!("../../guests/sdk/src/obs/cart_pole.rs"),
+    ),
+    (
+        "guests/sdk/src/obs/ball_balance.rs",
+        include_str!("../../guests/sdk/src/obs/ball_balance.rs"),
+    ),
+    (
+        "guests/sdk/src/obs/quadcopter.rs",
+        include_str!("../../guests/sdk/src/obs/quadcopter.rs"),
+    ),
     ("wit/reward.wit", include_str!("../../wit/reward.wit")),
 ];
 
@@ -44,22 +71,35 @@ pub struct Toolchain {
 }
 
 fn setup(message: impl Into<String>) -> CompileError {
-    CompileError::Setup { message: message.into() }
+    CompileError::Setup {
+        message: message.into(),
+    }
 }
 
 impl Toolchain {
     /// Finds rustc (`$SDKRE_RUSTC` or `rustc` on PATH) and cargo (`$SDKRE_CARGO` or `cargo`), and
     /// checks that the `wasm32-wasip2` target is installed.
     pub fn discover() -> Result<Toolchain, CompileError> {
-        let rustc = std::env::var_os("SDKRE_RUSTC").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("rustc"));
-        let cargo = std::env::var_os("SDKRE_CARGO").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("cargo"));
+        let rustc = std::env::var_os("SDKRE_RUSTC")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from("rustc"));
+        let cargo = std::env::var_os("SDKRE_CARGO")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from("cargo"));
         let run = |args: &[&str]| -> Result<String, CompileError> {
-            let out = Command::new(&rustc)
-                .args(args)
-                .output()
-                .map_err(|e| setup(format!("cannot run `{}`: {e} (is Rust installed? set SDKRE_RUSTC)", rustc.display())))?;
+            let out = Command::new(&rustc).args(args).output().map_err(|e| {
+                setup(format!(
+                    "cannot run `{}`: {e} (is Rust installed? set SDKRE_RUSTC)",
+                    rustc.display()
+                ))
+            })?;
             if !out.status.success() {
-                return Err(setup(format!("`{} {}` failed: {}", rustc.display(), args.join(" "), String::from_utf8_lossy(&out.stderr).trim())));
+                return Err(setup(format!(
+                    "`{} {}` failed: {}",
+                    rustc.display(),
+                    args.join(" "),
+                    String::from_utf8_lossy(&out.stderr).trim()
+                )));
             }
             Ok(String::from_utf8_lossy(&out.stdout).trim().to_string())
         };
@@ -67,11 +107,18 @@ impl Toolchain {
         let version = run(&["-vV"])?;
         let target = sysroot.join("lib/rustlib/wasm32-wasip2/lib");
         if !target.is_dir() {
-            return Err(setup("the wasm32-wasip2 target is not installed: run `rustup target add wasm32-wasip2`"));
+            return Err(setup(
+                "the wasm32-wasip2 target is not installed: run `rustup target add wasm32-wasip2`",
+            ));
         }
         let real = sysroot.join("bin/rustc");
         let rustc = if real.is_file() { real } else { rustc };
-        Ok(Toolchain { rustc, cargo, sysroot, version })
+        Ok(Toolchain {
+            rustc,
+            cargo,
+            sysroot,
+            version,
+        })
     }
 }
 
@@ -90,7 +137,12 @@ pub struct Sdk {
 
 /// The cache key of the SDK for a toolchain.
 pub fn sdk_key(tc: &Toolchain) -> String {
-    let mut parts: Vec<&[u8]> = vec![b"sdkre-sdk-v1", tc.version.as_bytes(), WIT_BINDGEN_REQ.as_bytes(), WORKSPACE_LOCK.as_bytes()];
+    let mut parts: Vec<&[u8]> = vec![
+        b"sdkre-sdk-v1",
+        tc.version.as_bytes(),
+        WIT_BINDGEN_REQ.as_bytes(),
+        WORKSPACE_LOCK.as_bytes(),
+    ];
     for (path, text) in SDK_FILES {
         parts.push(path.as_bytes());
         parts.push(text.as_bytes());
@@ -130,9 +182,12 @@ pub fn ensure_sdk(tc: &Toolchain, cache: &Path) -> Result<Sdk, CompileError> {
     if let Some(sdk) = read_marker(&marker, &key, &root) {
         return Ok(sdk);
     }
-    std::fs::create_dir_all(&root).map_err(|e| setup(format!("cannot create {}: {e}", root.display())))?;
-    let lock = std::fs::File::create(root.join(".lock")).map_err(|e| setup(format!("cannot lock the SDK cache: {e}")))?;
-    lock.lock().map_err(|e| setup(format!("cannot lock the SDK cache: {e}")))?;
+    std::fs::create_dir_all(&root)
+        .map_err(|e| setup(format!("cannot create {}: {e}", root.display())))?;
+    let lock = std::fs::File::create(root.join(".lock"))
+        .map_err(|e| setup(format!("cannot lock the SDK cache: {e}")))?;
+    lock.lock()
+        .map_err(|e| setup(format!("cannot lock the SDK cache: {e}")))?;
     if let Some(sdk) = read_marker(&marker, &key, &root) {
         return Ok(sdk);
     }
@@ -144,35 +199,76 @@ pub fn ensure_sdk(tc: &Toolchain, cache: &Path) -> Result<Sdk, CompileError> {
         std::fs::write(&p, text).map_err(|e| setup(format!("writing {}: {e}", p.display())))?;
     }
     let crate_dir = root.join("guests/sdk");
-    std::fs::write(crate_dir.join("Cargo.toml"), sdk_manifest()).map_err(|e| setup(format!("writing the SDK manifest: {e}")))?;
-    std::fs::write(crate_dir.join("Cargo.lock"), WORKSPACE_LOCK).map_err(|e| setup(format!("writing the SDK lock file: {e}")))?;
+    std::fs::write(crate_dir.join("Cargo.toml"), sdk_manifest())
+        .map_err(|e| setup(format!("writing the SDK manifest: {e}")))?;
+    std::fs::write(crate_dir.join("Cargo.lock"), WORKSPACE_LOCK)
+        .map_err(|e| setup(format!("writing the SDK lock file: {e}")))?;
     let target_dir = root.join("target");
     let mut cmd = Command::new(&tc.cargo);
-    cmd.args(["build", "--release", "--quiet", "--target", "wasm32-wasip2", "--manifest-path"])
-        .arg(crate_dir.join("Cargo.toml"))
-        .arg("--target-dir")
-        .arg(&target_dir)
-        .env("RUSTC", &tc.rustc)
-        .env("RUSTFLAGS", format!("--remap-path-prefix={}=/sdkre-sdk", root.display()))
-        .env("CARGO_TERM_COLOR", "never");
-    for var in ["CARGO_TARGET_DIR", "CARGO_ENCODED_RUSTFLAGS", "RUSTC_WRAPPER", "RUSTC_WORKSPACE_WRAPPER", "CARGO_BUILD_TARGET", "RUSTDOCFLAGS"] {
+    cmd.args([
+        "build",
+        "--release",
+        "--quiet",
+        "--target",
+        "wasm32-wasip2",
+        "--manifest-path",
+    ])
+    .arg(crate_dir.join("Cargo.toml"))
+    .arg("--target-dir")
+    .arg(&target_dir)
+    .env("RUSTC", &tc.rustc)
+    .env(
+        "RUSTFLAGS",
+        format!("--remap-path-prefix={}=/sdkre-sdk", root.display()),
+    )
+    .env("CARGO_TERM_COLOR", "never");
+    for var in [
+        "CARGO_TARGET_DIR",
+        "CARGO_ENCODED_RUSTFLAGS",
+        "RUSTC_WRAPPER",
+        "RUSTC_WORKSPACE_WRAPPER",
+        "CARGO_BUILD_TARGET",
+        "RUSTDOCFLAGS",
+    ] {
         cmd.env_remove(var);
     }
-    let out = cmd.output().map_err(|e| setup(format!("cannot run `{}`: {e}", tc.cargo.display())))?;
+    let out = cmd
+        .output()
+        .map_err(|e| setup(format!("cannot run `{}`: {e}", tc.cargo.display())))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
-        let tail: Vec<&str> = err.lines().rev().take(15).collect::<Vec<_>>().into_iter().rev().collect();
-        return Err(setup(format!("building the reward SDK with cargo failed:\n{}", tail.join("\n"))));
+        let tail: Vec<&str> = err
+            .lines()
+            .rev()
+            .take(15)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
+        return Err(setup(format!(
+            "building the reward SDK with cargo failed:\n{}",
+            tail.join("\n")
+        )));
     }
     let deps = target_dir.join("wasm32-wasip2/release/deps");
     let rlib = std::fs::read_dir(&deps)
         .map_err(|e| setup(format!("reading {}: {e}", deps.display())))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .find(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("libsdkre_sdk-") && n.ends_with(".rlib")))
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("libsdkre_sdk-") && n.ends_with(".rlib"))
+        })
         .ok_or_else(|| setup("the SDK build produced no rlib"))?;
-    let sdk = Sdk { rlib, dep_dirs: vec![deps, target_dir.join("release/deps")], key: key.clone(), root: root.clone() };
+    let sdk = Sdk {
+        rlib,
+        dep_dirs: vec![deps, target_dir.join("release/deps")],
+        key: key.clone(),
+        root: root.clone(),
+    };
     let json = serde_json::json!({ "key": key, "rlib": sdk.rlib, "dep_dirs": sdk.dep_dirs });
-    crate::atomic::write(&marker, json.to_string().as_bytes()).map_err(|e| setup(format!("writing the SDK marker: {e}")))?;
+    crate::atomic::write(&marker, json.to_string().as_bytes())
+        .map_err(|e| setup(format!("writing the SDK marker: {e}")))?;
     Ok(sdk)
 }
 
@@ -182,8 +278,17 @@ fn read_marker(marker: &Path, key: &str, root: &Path) -> Option<Sdk> {
         return None;
     }
     let rlib = PathBuf::from(v["rlib"].as_str()?);
-    let dep_dirs: Vec<PathBuf> = v["dep_dirs"].as_array()?.iter().filter_map(|d| d.as_str().map(PathBuf::from)).collect();
-    rlib.is_file().then(|| Sdk { rlib, dep_dirs, key: key.to_string(), root: root.to_path_buf() })
+    let dep_dirs: Vec<PathBuf> = v["dep_dirs"]
+        .as_array()?
+        .iter()
+        .filter_map(|d| d.as_str().map(PathBuf::from))
+        .collect();
+    rlib.is_file().then(|| Sdk {
+        rlib,
+        dep_dirs,
+        key: key.to_string(),
+        root: root.to_path_buf(),
+    })
 }
 
 /// The cache directory: `$SDKRE_CACHE`, else `$XDG_CACHE_HOME/sdkre`, else `~/.cache/sdkre`.
@@ -215,19 +320,32 @@ mod tests {
                 if p.is_dir() {
                     stack.push(p);
                 } else {
-                    on_disk.push(p.strip_prefix(&root).unwrap().to_string_lossy().into_owned());
+                    on_disk.push(
+                        p.strip_prefix(&root)
+                            .unwrap()
+                            .to_string_lossy()
+                            .into_owned(),
+                    );
                 }
             }
         }
         on_disk.sort();
         let mut embedded: Vec<String> = SDK_FILES.iter().map(|(p, _)| p.to_string()).collect();
         embedded.sort();
-        assert_eq!(on_disk, embedded, "SDK_FILES must list every file of guests/sdk/src and wit/");
+        assert_eq!(
+            on_disk, embedded,
+            "SDK_FILES must list every file of guests/sdk/src and wit/"
+        );
     }
 
     #[test]
     fn wit_bindgen_pin_matches_the_workspace() {
-        let root = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml")).unwrap();
-        assert!(root.contains(&format!("wit-bindgen = {{ version = \"{WIT_BINDGEN_REQ}\"")), "pin differs from Cargo.toml");
+        let root =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml"))
+                .unwrap();
+        assert!(
+            root.contains(&format!("wit-bindgen = {{ version = \"{WIT_BINDGEN_REQ}\"")),
+            "pin differs from Cargo.toml"
+        );
     }
 }

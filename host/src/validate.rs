@@ -49,13 +49,50 @@ pub const ALLOWED_MACROS: &[&str] = &[
 
 /// Modules of `std`/`core`/`alloc` reward code may name: arithmetic and plain data only.
 const ALLOWED_STD_MODULES: &[&str] = &[
-    "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16", "u32", "u64", "u128",
-    "usize", "cmp", "iter", "ops", "num", "convert", "option", "result", "array", "slice",
-    "default", "clone", "marker", "str", "string", "vec", "boxed", "char", "primitive",
+    "f32",
+    "f64",
+    "i8",
+    "i16",
+    "i32",
+    "i64",
+    "i128",
+    "isize",
+    "u8",
+    "u16",
+    "u32",
+    "u64",
+    "u128",
+    "usize",
+    "cmp",
+    "iter",
+    "ops",
+    "num",
+    "convert",
+    "option",
+    "result",
+    "array",
+    "slice",
+    "default",
+    "clone",
+    "marker",
+    "str",
+    "string",
+    "vec",
+    "boxed",
+    "char",
+    "primitive",
 ];
 
 /// Names under `sdkre_sdk` reward code may use.
-const ALLOWED_SDK_PATHS: &[&str] = &["prelude", "math", "Vec3", "Quat", "RewDict", "MAX_UNITS", "rew_dict"];
+const ALLOWED_SDK_PATHS: &[&str] = &[
+    "prelude",
+    "math",
+    "Vec3",
+    "Quat",
+    "RewDict",
+    "MAX_UNITS",
+    "rew_dict",
+];
 
 /// One rule broken at one place.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -74,7 +111,11 @@ pub struct Violation {
 
 impl fmt::Display for Violation {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}:{}: [{}] {} (hint: {})", self.line, self.column, self.rule, self.message, self.hint)
+        write!(
+            f,
+            "{}:{}: [{}] {} (hint: {})",
+            self.line, self.column, self.rule, self.message, self.hint
+        )
     }
 }
 
@@ -86,13 +127,30 @@ pub struct Rejection {
 }
 
 impl Rejection {
-    fn one(rule: &'static str, line: usize, column: usize, message: String, hint: &'static str) -> Rejection {
-        Rejection { violations: vec![Violation { rule, line, column, message, hint }] }
+    fn one(
+        rule: &'static str,
+        line: usize,
+        column: usize,
+        message: String,
+        hint: &'static str,
+    ) -> Rejection {
+        Rejection {
+            violations: vec![Violation {
+                rule,
+                line,
+                column,
+                message,
+                hint,
+            }],
+        }
     }
 
     /// The rule of the first violation.
     pub fn first_rule(&self) -> &'static str {
-        self.violations.first().map(|v| v.rule).unwrap_or("validate")
+        self.violations
+            .first()
+            .map(|v| v.rule)
+            .unwrap_or("validate")
     }
 }
 
@@ -126,26 +184,47 @@ pub fn validate(source: &str) -> Result<Validated, Rejection> {
             "size",
             1,
             1,
-            format!("the source is {} bytes; at most {} are accepted", source.len(), MAX_SOURCE_BYTES),
+            format!(
+                "the source is {} bytes; at most {} are accepted",
+                source.len(),
+                MAX_SOURCE_BYTES
+            ),
             "write a shorter reward",
         ));
     }
     let file = syn::parse_file(source).map_err(|e| {
         let (line, column) = position(e.span());
-        Rejection::one("parse", line, column, format!("syntax error: {e}"), "write valid Rust in the reward format")
+        Rejection::one(
+            "parse",
+            line,
+            column,
+            format!("syntax error: {e}"),
+            "write valid Rust in the reward format",
+        )
     })?;
     let mut checker = Checker::default();
     if let Some(shebang) = &file.shebang {
-        checker.report_at("attribute", 1, 1, format!("`{shebang}` is not allowed"), "remove it");
+        checker.report_at(
+            "attribute",
+            1,
+            1,
+            format!("`{shebang}` is not allowed"),
+            "remove it",
+        );
     }
     checker.visit_file(&file);
     checker.check_entry_point(&file);
     if checker.violations.is_empty() {
-        Ok(Validated { source: source.to_string(), units: checker.units })
+        Ok(Validated {
+            source: source.to_string(),
+            units: checker.units,
+        })
     } else {
         checker.violations.sort_by_key(|v| (v.line, v.column));
         checker.violations.truncate(MAX_VIOLATIONS);
-        Err(Rejection { violations: checker.violations })
+        Err(Rejection {
+            violations: checker.violations,
+        })
     }
 }
 
@@ -168,9 +247,22 @@ impl Checker {
         self.report_at(rule, line, column, message, hint);
     }
 
-    fn report_at(&mut self, rule: &'static str, line: usize, column: usize, message: String, hint: &'static str) {
+    fn report_at(
+        &mut self,
+        rule: &'static str,
+        line: usize,
+        column: usize,
+        message: String,
+        hint: &'static str,
+    ) {
         if self.violations.len() < 4 * MAX_VIOLATIONS {
-            self.violations.push(Violation { rule, line, column, message, hint });
+            self.violations.push(Violation {
+                rule,
+                line,
+                column,
+                message,
+                hint,
+            });
         }
     }
 
@@ -189,15 +281,31 @@ impl Checker {
             );
             return;
         };
-        let hint = "the signature must be exactly `pub fn compute_reward(o: &Obs) -> (f32, RewDict)`";
+        let hint =
+            "the signature must be exactly `pub fn compute_reward(o: &Obs) -> (f32, RewDict)`";
         if !matches!(f.vis, syn::Visibility::Public(_)) {
-            self.report("signature", f.sig.span(), "`compute_reward` is not `pub`".into(), hint);
+            self.report(
+                "signature",
+                f.sig.span(),
+                "`compute_reward` is not `pub`".into(),
+                hint,
+            );
         }
         if !f.sig.generics.params.is_empty() || f.sig.generics.where_clause.is_some() {
-            self.report("signature", f.sig.generics.span(), "`compute_reward` must not be generic".into(), hint);
+            self.report(
+                "signature",
+                f.sig.generics.span(),
+                "`compute_reward` must not be generic".into(),
+                hint,
+            );
         }
         if f.sig.constness.is_some() || f.sig.asyncness.is_some() || f.sig.variadic.is_some() {
-            self.report("signature", f.sig.span(), "`compute_reward` must be a plain fn".into(), hint);
+            self.report(
+                "signature",
+                f.sig.span(),
+                "`compute_reward` must be a plain fn".into(),
+                hint,
+            );
         }
         let param_ok = f.sig.inputs.len() == 1
             && match &f.sig.inputs[0] {
@@ -206,19 +314,31 @@ impl Checker {
                 syn::FnArg::Receiver(_) => false,
             };
         if !param_ok {
-            self.report("signature", f.sig.inputs.span(), "`compute_reward` must take one parameter of type `&Obs`".into(), hint);
+            self.report(
+                "signature",
+                f.sig.inputs.span(),
+                "`compute_reward` must take one parameter of type `&Obs`".into(),
+                hint,
+            );
         }
         let ret_ok = match &f.sig.output {
             syn::ReturnType::Type(_, ty) => match &**ty {
                 syn::Type::Tuple(t) => {
-                    t.elems.len() == 2 && is_single_ident(&t.elems[0], "f32") && is_single_ident(&t.elems[1], "RewDict")
+                    t.elems.len() == 2
+                        && is_single_ident(&t.elems[0], "f32")
+                        && is_single_ident(&t.elems[1], "RewDict")
                 }
                 _ => false,
             },
             syn::ReturnType::Default => false,
         };
         if !ret_ok {
-            self.report("signature", f.sig.output.span(), "`compute_reward` must return `(f32, RewDict)`".into(), hint);
+            self.report(
+                "signature",
+                f.sig.output.span(),
+                "`compute_reward` must return `(f32, RewDict)`".into(),
+                hint,
+            );
         }
     }
 
@@ -238,15 +358,15 @@ impl Checker {
                     );
                 }
             }
-            "sdkre_sdk" if segs.len() > 1 => {
-                if !ALLOWED_SDK_PATHS.contains(&second.unwrap_or_default()) {
-                    self.report(
-                        "host-path",
-                        path.span(),
-                        format!("`{}` is not part of the SDK prelude", segs.join("::")),
-                        "use the prelude names directly: Vec3, Quat, RewDict, rew_dict!",
-                    );
-                }
+            "sdkre_sdk"
+                if segs.len() > 1 && !ALLOWED_SDK_PATHS.contains(&second.unwrap_or_default()) =>
+            {
+                self.report(
+                    "host-path",
+                    path.span(),
+                    format!("`{}` is not part of the SDK prelude", segs.join("::")),
+                    "use the prelude names directly: Vec3, Quat, RewDict, rew_dict!",
+                );
             }
             "crate" | "super" => self.report(
                 "host-path",
@@ -266,23 +386,48 @@ impl Checker {
 
     fn check_macro(&mut self, mac: &syn::Macro) {
         self.check_path(&mac.path);
-        let name = mac.path.segments.last().map(|s| s.ident.to_string()).unwrap_or_default();
+        let name = mac
+            .path
+            .segments
+            .last()
+            .map(|s| s.ident.to_string())
+            .unwrap_or_default();
         let span = mac.path.span();
         match name.as_str() {
             "include" | "include_str" | "include_bytes" => {
-                self.report("include", span, format!("`{name}!` reads host files"), "put the data in a const");
+                self.report(
+                    "include",
+                    span,
+                    format!("`{name}!` reads host files"),
+                    "put the data in a const",
+                );
                 return;
             }
             "env" | "option_env" => {
-                self.report("env", span, format!("`{name}!` reads the build environment"), "use a const");
+                self.report(
+                    "env",
+                    span,
+                    format!("`{name}!` reads the build environment"),
+                    "use a const",
+                );
                 return;
             }
             "asm" | "global_asm" | "naked_asm" => {
-                self.report("asm", span, format!("`{name}!` is inline assembly"), "write plain Rust");
+                self.report(
+                    "asm",
+                    span,
+                    format!("`{name}!` is inline assembly"),
+                    "write plain Rust",
+                );
                 return;
             }
             "print" | "println" | "eprint" | "eprintln" | "dbg" | "write" | "writeln" => {
-                self.report("macro", span, format!("`{name}!` does I/O"), "return values through rew_dict! instead of printing");
+                self.report(
+                    "macro",
+                    span,
+                    format!("`{name}!` does I/O"),
+                    "return values through rew_dict! instead of printing",
+                );
                 return;
             }
             _ => {}
@@ -309,7 +454,9 @@ impl Checker {
                 v.extend(guard);
                 v
             }),
-            _ => Punctuated::<Expr, Token![,]>::parse_terminated.parse2(tokens).map(|p| p.into_iter().collect()),
+            _ => Punctuated::<Expr, Token![,]>::parse_terminated
+                .parse2(tokens)
+                .map(|p| p.into_iter().collect()),
         };
         match parsed {
             Ok(exprs) => {
@@ -330,13 +477,25 @@ impl Checker {
         let mut seen = BTreeSet::new();
         for (key, _) in entries {
             let k = key.value();
-            let valid = !k.is_empty() && k.len() <= 64 && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            let valid = !k.is_empty()
+                && k.len() <= 64
+                && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
             if !valid {
-                self.report("rew-dict", key.span(), format!("unit name {k:?} is not 1-64 characters of [A-Za-z0-9_]"), "name units like \"distance_reward\"");
+                self.report(
+                    "rew-dict",
+                    key.span(),
+                    format!("unit name {k:?} is not 1-64 characters of [A-Za-z0-9_]"),
+                    "name units like \"distance_reward\"",
+                );
                 continue;
             }
             if !seen.insert(k.clone()) {
-                self.report("rew-dict", key.span(), format!("unit \"{k}\" appears twice in one rew_dict!"), "give every unit its own name");
+                self.report(
+                    "rew-dict",
+                    key.span(),
+                    format!("unit \"{k}\" appears twice in one rew_dict!"),
+                    "give every unit its own name",
+                );
             }
             if !self.units.contains(&k) {
                 self.units.push(k);
@@ -346,7 +505,11 @@ impl Checker {
             self.report(
                 "rew-dict",
                 span,
-                format!("{} distinct units; at most {} are allowed", self.units.len(), sdkre_sdk::MAX_UNITS),
+                format!(
+                    "{} distinct units; at most {} are allowed",
+                    self.units.len(),
+                    sdkre_sdk::MAX_UNITS
+                ),
                 "merge or drop some units",
             );
         }
@@ -357,27 +520,60 @@ impl Checker {
         match item {
             syn::Item::Fn(f) => {
                 if let Some(u) = &f.sig.unsafety {
-                    self.report("unsafe", u.span(), "`unsafe fn` is not allowed".into(), "write safe Rust");
+                    self.report(
+                        "unsafe",
+                        u.span(),
+                        "`unsafe fn` is not allowed".into(),
+                        "write safe Rust",
+                    );
                 }
                 if let Some(abi) = &f.sig.abi {
-                    self.report("extern", abi.span(), "`extern` functions are not allowed".into(), "write a plain `fn`");
+                    self.report(
+                        "extern",
+                        abi.span(),
+                        "`extern` functions are not allowed".into(),
+                        "write a plain `fn`",
+                    );
                 }
                 if let Some(a) = &f.sig.asyncness {
-                    self.report("item", a.span(), "`async fn` is not allowed".into(), "write a plain `fn`");
+                    self.report(
+                        "item",
+                        a.span(),
+                        "`async fn` is not allowed".into(),
+                        "write a plain `fn`",
+                    );
                 }
             }
             syn::Item::Const(_) => {}
             syn::Item::Static(s) => {
                 if matches!(s.mutability, syn::StaticMutability::Mut(_)) {
-                    self.report("static-mut", span, "`static mut` is not allowed".into(), "use a `const` or a local variable");
+                    self.report(
+                        "static-mut",
+                        span,
+                        "`static mut` is not allowed".into(),
+                        "use a `const` or a local variable",
+                    );
                 } else {
-                    self.report("item", span, "`static` items are not allowed".into(), "use a `const`");
+                    self.report(
+                        "item",
+                        span,
+                        "`static` items are not allowed".into(),
+                        "use a `const`",
+                    );
                 }
             }
-            syn::Item::Mod(_) => self.report("mod", span, "`mod` is not allowed".into(), "put helpers beside compute_reward as plain fns"),
-            syn::Item::ForeignMod(_) | syn::Item::ExternCrate(_) => {
-                self.report("extern", span, "`extern` blocks and crates are not allowed".into(), "rewards link only the SDK")
-            }
+            syn::Item::Mod(_) => self.report(
+                "mod",
+                span,
+                "`mod` is not allowed".into(),
+                "put helpers beside compute_reward as plain fns",
+            ),
+            syn::Item::ForeignMod(_) | syn::Item::ExternCrate(_) => self.report(
+                "extern",
+                span,
+                "`extern` blocks and crates are not allowed".into(),
+                "rewards link only the SDK",
+            ),
             syn::Item::Use(u) => {
                 if !use_is_allowed(&u.tree) {
                     self.report("use", span, "`use` of anything outside the SDK prelude and std's arithmetic modules".into(),
@@ -385,16 +581,42 @@ impl Checker {
                 }
             }
             syn::Item::Macro(m) => {
-                let name = m.mac.path.segments.last().map(|s| s.ident.to_string()).unwrap_or_default();
+                let name = m
+                    .mac
+                    .path
+                    .segments
+                    .last()
+                    .map(|s| s.ident.to_string())
+                    .unwrap_or_default();
                 if name == "macro_rules" {
-                    self.report("macro", span, "defining macros is not allowed".into(), "write a helper fn");
+                    self.report(
+                        "macro",
+                        span,
+                        "defining macros is not allowed".into(),
+                        "write a helper fn",
+                    );
                 } else {
                     self.check_macro(&m.mac);
-                    self.report("item", span, format!("item-level macro `{name}!` is not allowed"), "only fn and const items");
+                    self.report(
+                        "item",
+                        span,
+                        format!("item-level macro `{name}!` is not allowed"),
+                        "only fn and const items",
+                    );
                 }
             }
-            syn::Item::Impl(i) if i.unsafety.is_some() => self.report("unsafe", span, "`unsafe impl` is not allowed".into(), "write safe Rust"),
-            syn::Item::Trait(t) if t.unsafety.is_some() => self.report("unsafe", span, "`unsafe trait` is not allowed".into(), "write safe Rust"),
+            syn::Item::Impl(i) if i.unsafety.is_some() => self.report(
+                "unsafe",
+                span,
+                "`unsafe impl` is not allowed".into(),
+                "write safe Rust",
+            ),
+            syn::Item::Trait(t) if t.unsafety.is_some() => self.report(
+                "unsafe",
+                span,
+                "`unsafe trait` is not allowed".into(),
+                "write safe Rust",
+            ),
             other => {
                 let kind = match other {
                     syn::Item::Struct(_) => "struct",
@@ -405,7 +627,12 @@ impl Checker {
                     syn::Item::Type(_) => "type alias",
                     _ => "this item",
                 };
-                self.report("item", span, format!("{kind} items are not allowed"), "a reward holds only fn and const items")
+                self.report(
+                    "item",
+                    span,
+                    format!("{kind} items are not allowed"),
+                    "a reward holds only fn and const items",
+                )
             }
         }
     }
@@ -413,7 +640,9 @@ impl Checker {
 
 fn is_single_ident(ty: &syn::Type, name: &str) -> bool {
     match ty {
-        syn::Type::Path(p) => p.qself.is_none() && p.path.leading_colon.is_none() && p.path.is_ident(name),
+        syn::Type::Path(p) => {
+            p.qself.is_none() && p.path.leading_colon.is_none() && p.path.is_ident(name)
+        }
         _ => false,
     }
 }
@@ -499,10 +728,11 @@ impl<'ast> Visit<'ast> for Checker {
     fn visit_attribute(&mut self, attr: &'ast syn::Attribute) {
         // Doc comments (`///`, `//!`) are `#[doc = "..."]` attributes; those are harmless when the
         // value is a plain string literal. Everything else, `#[doc = include_str!(..)]` included, is refused.
-        if let syn::Meta::NameValue(nv) = &attr.meta {
-            if nv.path.is_ident("doc") && matches!(&nv.value, Expr::Lit(l) if matches!(l.lit, syn::Lit::Str(_))) {
-                return;
-            }
+        if let syn::Meta::NameValue(nv) = &attr.meta
+            && nv.path.is_ident("doc")
+            && matches!(&nv.value, Expr::Lit(l) if matches!(l.lit, syn::Lit::Str(_)))
+        {
+            return;
         }
         self.report(
             "attribute",
@@ -531,28 +761,53 @@ impl<'ast> Visit<'ast> for Checker {
     }
 
     fn visit_expr_unsafe(&mut self, e: &'ast syn::ExprUnsafe) {
-        self.report("unsafe", e.unsafe_token.span(), "`unsafe` blocks are not allowed".into(), "write safe Rust");
+        self.report(
+            "unsafe",
+            e.unsafe_token.span(),
+            "`unsafe` blocks are not allowed".into(),
+            "write safe Rust",
+        );
         syn::visit::visit_expr_unsafe(self, e);
     }
 
     fn visit_expr_async(&mut self, e: &'ast syn::ExprAsync) {
-        self.report("item", e.async_token.span(), "`async` blocks are not allowed".into(), "write plain code");
+        self.report(
+            "item",
+            e.async_token.span(),
+            "`async` blocks are not allowed".into(),
+            "write plain code",
+        );
         syn::visit::visit_expr_async(self, e);
     }
 
     fn visit_type_bare_fn(&mut self, t: &'ast syn::TypeBareFn) {
         if t.unsafety.is_some() {
-            self.report("unsafe", t.span(), "`unsafe fn` types are not allowed".into(), "write safe Rust");
+            self.report(
+                "unsafe",
+                t.span(),
+                "`unsafe fn` types are not allowed".into(),
+                "write safe Rust",
+            );
         }
         if t.abi.is_some() {
-            self.report("extern", t.span(), "`extern` fn types are not allowed".into(), "use plain `fn` types");
+            self.report(
+                "extern",
+                t.span(),
+                "`extern` fn types are not allowed".into(),
+                "use plain `fn` types",
+            );
         }
         syn::visit::visit_type_bare_fn(self, t);
     }
 
     fn visit_impl_item_fn(&mut self, f: &'ast syn::ImplItemFn) {
         if f.sig.unsafety.is_some() || f.sig.abi.is_some() {
-            self.report("unsafe", f.sig.span(), "`unsafe`/`extern` fns are not allowed".into(), "write safe Rust");
+            self.report(
+                "unsafe",
+                f.sig.span(),
+                "`unsafe`/`extern` fns are not allowed".into(),
+                "write safe Rust",
+            );
         }
         syn::visit::visit_impl_item_fn(self, f);
     }
@@ -604,7 +859,9 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
     }
 
     fn wrap(body: &str) -> String {
-        format!("pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n{body}\n(0.0, rew_dict!{{}})\n}}\n")
+        format!(
+            "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n{body}\n(0.0, rew_dict!{{}})\n}}\n"
+        )
     }
 
     #[test]
@@ -630,7 +887,10 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
             ("host-path", "let v = std::env::var(\"HOME\");"),
             ("host-path", "std::process::exit(0);"),
             ("host-path", "let t = std::time::Instant::now();"),
-            ("host-path", "let s = std::net::TcpStream::connect(\"1.1.1.1:80\");"),
+            (
+                "host-path",
+                "let s = std::net::TcpStream::connect(\"1.1.1.1:80\");",
+            ),
             ("host-path", "std::thread::spawn(|| ());"),
             ("host-path", "let x: f32 = core::mem::transmute(1u32);"),
             ("host-path", "let p = std::ptr::null::<u8>();"),
@@ -648,17 +908,29 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
             ("unsafe", "let v = vec![unsafe { 1 }; 3];"),
             ("unsafe", "let ok = matches!(1, x if unsafe { true });"),
             ("unsafe", "assert!(unsafe { true }, \"m\");"),
-            ("host-path", "let d = rew_dict! { \"a\" => std::env::args().count() as f32 };"),
-            ("rew-dict", "let d = rew_dict! { \"a\" => 1.0, \"a\" => 2.0 };"),
+            (
+                "host-path",
+                "let d = rew_dict! { \"a\" => std::env::args().count() as f32 };",
+            ),
+            (
+                "rew-dict",
+                "let d = rew_dict! { \"a\" => 1.0, \"a\" => 2.0 };",
+            ),
             ("rew-dict", "let d = rew_dict! { \"bad name\" => 1.0 };"),
             ("macro", "let d = rew_dict! { name => 1.0 };"),
             ("unsafe", "fn g() { let f: unsafe fn() = g; }"),
-            ("attribute", "#[doc = include_str!(\"/etc/passwd\")] fn g() {}"),
+            (
+                "attribute",
+                "#[doc = include_str!(\"/etc/passwd\")] fn g() {}",
+            ),
         ];
         for (rule, body) in cases {
             let src = wrap(body);
             let got = rules(&src);
-            assert!(got.contains(rule), "expected rule {rule} for {body:?}, got {got:?}");
+            assert!(
+                got.contains(rule),
+                "expected rule {rule} for {body:?}, got {got:?}"
+            );
         }
     }
 
@@ -674,15 +946,29 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
     #[test]
     fn signature_is_checked() {
         assert_eq!(rules("fn helper() {}"), vec!["signature"]);
-        assert_eq!(rules("fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"), vec!["signature"]);
-        assert_eq!(rules("pub fn compute_reward(o: Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"), vec!["signature"]);
-        assert_eq!(rules("pub fn compute_reward(o: &Obs) -> f32 { 0.0 }"), vec!["signature"]);
-        assert_eq!(rules("pub fn compute_reward<T>(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"), vec!["signature"]);
+        assert_eq!(
+            rules("fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+            vec!["signature"]
+        );
+        assert_eq!(
+            rules("pub fn compute_reward(o: Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+            vec!["signature"]
+        );
+        assert_eq!(
+            rules("pub fn compute_reward(o: &Obs) -> f32 { 0.0 }"),
+            vec!["signature"]
+        );
+        assert_eq!(
+            rules("pub fn compute_reward<T>(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+            vec!["signature"]
+        );
     }
 
     #[test]
     fn doc_comments_and_prelude_uses_are_fine() {
-        let src = "//! top\nuse sdkre_sdk::prelude::*;\nuse std::f32::consts::{PI, E};\n/// doc\n".to_string() + &wrap("let a = PI + E;");
+        let src = "//! top\nuse sdkre_sdk::prelude::*;\nuse std::f32::consts::{PI, E};\n/// doc\n"
+            .to_string()
+            + &wrap("let a = PI + E;");
         assert!(validate(&src).is_ok(), "{:?}", validate(&src));
     }
 
@@ -697,7 +983,10 @@ pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
     #[test]
     fn too_many_units_are_refused() {
         let entries: Vec<String> = (0..17).map(|i| format!("\"u{i}\" => 0.0")).collect();
-        let src = format!("pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{ (0.0, rew_dict!{{ {} }}) }}", entries.join(", "));
+        let src = format!(
+            "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{ (0.0, rew_dict!{{ {} }}) }}",
+            entries.join(", ")
+        );
         assert_eq!(rules(&src), vec!["rew-dict"]);
     }
 }

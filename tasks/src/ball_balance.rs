@@ -58,7 +58,11 @@ fn leg_angle(i: usize) -> f32 {
 fn tray_pose(legs: &[f32; 3]) -> Pose {
     let tips: [Vector; 3] = std::array::from_fn(|i| {
         let a = leg_angle(i);
-        Vector::new(LEG_RADIUS * a.cos(), LEG_RADIUS * a.sin(), NOMINAL_HEIGHT + legs[i])
+        Vector::new(
+            LEG_RADIUS * a.cos(),
+            LEG_RADIUS * a.sin(),
+            NOMINAL_HEIGHT + legs[i],
+        )
     });
     let normal = (tips[1] - tips[0]).cross(tips[2] - tips[0]).normalize();
     let normal = if normal.z < 0.0 { -normal } else { normal };
@@ -79,14 +83,30 @@ impl Env for BallBalance {
             description: "Keep a ball balanced at the centre of a round tray (radius 0.4 m) by tilting the tray \
                           with three vertical legs, without letting the ball roll off.",
             obs: vec![
-                Field::array("leg_pos", 3, "m", "extension of the three legs from their nominal height, each within +-0.08"),
+                Field::array(
+                    "leg_pos",
+                    3,
+                    "m",
+                    "extension of the three legs from their nominal height, each within +-0.08",
+                ),
                 Field::array("leg_vel", 3, "m/s", "leg extension velocities"),
-                Field::quat("tray_rot", "tray orientation; tray_rot.up() is the tray's surface normal"),
+                Field::quat(
+                    "tray_rot",
+                    "tray orientation; tray_rot.up() is the tray's surface normal",
+                ),
                 Field::vec3("tray_angvel", "rad/s", "tray angular velocity, world frame"),
-                Field::vec3("ball_pos", "m", "ball centre relative to the centre of the tray surface, world frame (z is about +0.05 when resting)"),
+                Field::vec3(
+                    "ball_pos",
+                    "m",
+                    "ball centre relative to the centre of the tray surface, world frame (z is about +0.05 when resting)",
+                ),
                 Field::vec3("ball_vel", "m/s", "ball linear velocity, world frame"),
                 Field::vec3("ball_angvel", "rad/s", "ball angular velocity, world frame"),
-                Field::scalar("ball_contact", "", "1 when the ball touches the tray, else 0"),
+                Field::scalar(
+                    "ball_contact",
+                    "",
+                    "1 when the ball touches the tray, else 0",
+                ),
             ],
             act_dim: 3,
             act_doc: "actions[i]: target extension of leg i, -1..1 maps to -0.08..0.08 m (legs at 90, 210 and 330 degrees around z)",
@@ -103,22 +123,34 @@ impl Env for BallBalance {
     fn new() -> BallBalance {
         let mut sets = Sets::default();
         let pose = tray_pose(&[0.0; 3]);
-        let tray = sets.bodies.insert(RigidBodyBuilder::kinematic_position_based().pose(pose));
+        let tray = sets
+            .bodies
+            .insert(RigidBodyBuilder::kinematic_position_based().pose(pose));
         // The cylinder's axis is y; turn it to z and sink it so the tray's origin is its top face.
         let disc = ColliderBuilder::cylinder(TRAY_THICKNESS / 2.0, TRAY_RADIUS)
             .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
             .translation(Vector::new(0.0, 0.0, -TRAY_THICKNESS / 2.0))
             .friction(1.0);
-        let tray_collider = sets.colliders.insert_with_parent(disc, tray, &mut sets.bodies);
+        let tray_collider = sets
+            .colliders
+            .insert_with_parent(disc, tray, &mut sets.bodies);
         let ball = sets.bodies.insert(
             RigidBodyBuilder::dynamic()
                 .translation(pose.translation + Vector::new(0.0, 0.0, BALL_RADIUS))
                 .can_sleep(false)
                 .allow_fast_rotation(true),
         );
-        let ball_collider =
-            sets.colliders.insert_with_parent(ColliderBuilder::ball(BALL_RADIUS).mass(0.1).friction(1.0), ball, &mut sets.bodies);
-        let params = IntegrationParameters { dt: DT, num_solver_iterations: 4, max_ccd_substeps: 0, ..IntegrationParameters::default() };
+        let ball_collider = sets.colliders.insert_with_parent(
+            ColliderBuilder::ball(BALL_RADIUS).mass(0.1).friction(1.0),
+            ball,
+            &mut sets.bodies,
+        );
+        let params = IntegrationParameters {
+            dt: DT,
+            num_solver_iterations: 4,
+            max_ccd_substeps: 0,
+            ..IntegrationParameters::default()
+        };
         BallBalance {
             world: World::new(sets, params),
             tray,
@@ -158,14 +190,14 @@ impl Env for BallBalance {
         let h = DT / SUB as f32;
         let before = self.legs;
         for _ in 0..SUB {
-            for i in 0..3 {
-                let target = LEG_TRAVEL * action[i];
-                let v = (SERVO_GAIN * (target - self.legs[i])).clamp(-SERVO_SPEED, SERVO_SPEED);
-                self.legs[i] = (self.legs[i] + v * h).clamp(-LEG_TRAVEL, LEG_TRAVEL);
+            for (leg, a) in self.legs.iter_mut().zip(action) {
+                let target = LEG_TRAVEL * a;
+                let v = (SERVO_GAIN * (target - *leg)).clamp(-SERVO_SPEED, SERVO_SPEED);
+                *leg = (*leg + v * h).clamp(-LEG_TRAVEL, LEG_TRAVEL);
             }
         }
-        for i in 0..3 {
-            self.leg_vel[i] = (self.legs[i] - before[i]) / DT;
+        for ((vel, now), was) in self.leg_vel.iter_mut().zip(&self.legs).zip(&before) {
+            *vel = (now - was) / DT;
         }
         let next = tray_pose(&self.legs);
         let dq = next.rotation * self.tray_pose.rotation.inverse();
@@ -220,7 +252,10 @@ impl Env for BallBalance {
 
     fn healthy(&self) -> bool {
         let b = &self.world.sets.bodies[self.ball];
-        b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite() && !self.world.quarantined()
+        b.translation().is_finite()
+            && b.linvel().is_finite()
+            && b.angvel().is_finite()
+            && !self.world.quarantined()
     }
 }
 
@@ -244,8 +279,16 @@ mod tests {
         }
         let o = obs(&e);
         assert!(!e.terminated());
-        assert!((o[15] - BALL_RADIUS).abs() < 0.01, "ball rests on the surface: z = {}", o[15]);
-        assert!(o[13].abs() < 1e-3 && o[14].abs() < 1e-3, "and stays put: {:?}", &o[13..16]);
+        assert!(
+            (o[15] - BALL_RADIUS).abs() < 0.01,
+            "ball rests on the surface: z = {}",
+            o[15]
+        );
+        assert!(
+            o[13].abs() < 1e-3 && o[14].abs() < 1e-3,
+            "and stays put: {:?}",
+            &o[13..16]
+        );
         assert_eq!(o[22], 1.0, "touching");
     }
 
@@ -272,11 +315,19 @@ mod tests {
         let mut e = BallBalance::new();
         e.world.restore();
         e.step(&[1.0, 0.0, -1.0]);
-        assert!((e.legs[0] - 0.01).abs() < 1e-6, "0.5 m/s for 0.02 s: {:?}", e.legs);
+        assert!(
+            (e.legs[0] - 0.01).abs() < 1e-6,
+            "0.5 m/s for 0.02 s: {:?}",
+            e.legs
+        );
         for _ in 0..50 {
             e.step(&[1.0, 0.0, -1.0]);
         }
-        assert!((e.legs[0] - LEG_TRAVEL).abs() < 1e-4 && (e.legs[2] + LEG_TRAVEL).abs() < 1e-4, "{:?}", e.legs);
+        assert!(
+            (e.legs[0] - LEG_TRAVEL).abs() < 1e-4 && (e.legs[2] + LEG_TRAVEL).abs() < 1e-4,
+            "{:?}",
+            e.legs
+        );
     }
 
     #[test]

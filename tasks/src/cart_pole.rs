@@ -51,9 +51,17 @@ impl Env for CartPole {
             description: "Balance a pole upright on a cart by pushing the cart left or right along a rail, \
                           without the pole leaning past 12 degrees or the cart leaving the 2.4 m track.",
             obs: vec![
-                Field::scalar("cart_pos", "m", "cart position along the rail; 0 is the centre, |x| > 2.4 fails"),
+                Field::scalar(
+                    "cart_pos",
+                    "m",
+                    "cart position along the rail; 0 is the centre, |x| > 2.4 fails",
+                ),
                 Field::scalar("cart_vel", "m/s", "cart velocity along the rail"),
-                Field::scalar("pole_angle", "rad", "pole angle from upright, positive leaning towards +x; |angle| > 0.2094 fails"),
+                Field::scalar(
+                    "pole_angle",
+                    "rad",
+                    "pole angle from upright, positive leaning towards +x; |angle| > 0.2094 fails",
+                ),
                 Field::scalar("pole_vel", "rad/s", "pole angular velocity"),
             ],
             act_dim: 1,
@@ -73,7 +81,11 @@ impl Env for CartPole {
         let rail = sets.bodies.insert(RigidBodyBuilder::fixed());
         let cart = sets.bodies.insert(
             RigidBodyBuilder::dynamic()
-                .additional_mass_properties(MassProperties::new(Vector::ZERO, CART_MASS, Vector::splat(0.1)))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    CART_MASS,
+                    Vector::splat(0.1),
+                ))
                 .can_sleep(false),
         );
         let rod_inertia = POLE_MASS * POLE_LENGTH * POLE_LENGTH / 12.0;
@@ -87,24 +99,40 @@ impl Env for CartPole {
                 .can_sleep(false),
         );
         let slide = PrismaticJointBuilder::new(Vector::X).contacts_enabled(false);
-        sets.multibody_joints.insert(rail, cart, slide, true).expect("rail-cart joint");
+        sets.multibody_joints
+            .insert(rail, cart, slide, true)
+            .expect("rail-cart joint");
         let hinge = RevoluteJointBuilder::new(Vector::Y).contacts_enabled(false);
-        let pole_joint = sets.multibody_joints.insert(cart, pole, hinge, true).expect("cart-pole joint");
+        let pole_joint = sets
+            .multibody_joints
+            .insert(cart, pole, hinge, true)
+            .expect("cart-pole joint");
         if let Some((mb, _)) = sets.multibody_joints.get_mut(pole_joint) {
             mb.damping_mut().fill(0.0);
         }
-        let params = IntegrationParameters { dt: 0.02, num_solver_iterations: 2, max_ccd_substeps: 0, ..IntegrationParameters::default() };
+        let params = IntegrationParameters {
+            dt: 0.02,
+            num_solver_iterations: 2,
+            max_ccd_substeps: 0,
+            ..IntegrationParameters::default()
+        };
         let mut world = World::new(sets, params);
         if let Some((mb, _)) = world.sets.multibody_joints.get_mut(pole_joint) {
             mb.damping_mut().fill(0.0);
         }
-        CartPole { world, cart, pole_joint, state: [0.0; 4] }
+        CartPole {
+            world,
+            cart,
+            pole_joint,
+            state: [0.0; 4],
+        }
     }
 
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         let s: [f32; 4] = std::array::from_fn(|_| rng.random_range(-0.05..0.05));
-        self.world.set_multibody_state(self.pole_joint, &[s[0], s[2]], &[s[1], s[3]]);
+        self.world
+            .set_multibody_state(self.pole_joint, &[s[0], s[2]], &[s[1], s[3]]);
         self.read_state();
     }
 
@@ -141,7 +169,8 @@ mod tests {
     fn env_at(state: [f32; 4]) -> CartPole {
         let mut e = CartPole::new();
         e.world.restore();
-        e.world.set_multibody_state(e.pole_joint, &[state[0], state[2]], &[state[1], state[3]]);
+        e.world
+            .set_multibody_state(e.pole_joint, &[state[0], state[2]], &[state[1], state[3]]);
         e.read_state();
         e
     }
@@ -162,7 +191,11 @@ mod tests {
         for _ in 0..20 {
             e.step(&[0.0]);
         }
-        assert!(e.state[2] > 0.1, "pole should fall towards +x: {:?}", e.state);
+        assert!(
+            e.state[2] > 0.1,
+            "pole should fall towards +x: {:?}",
+            e.state
+        );
         assert!(e.state[0] < 0.0, "cart recoils towards -x: {:?}", e.state);
     }
 
@@ -172,7 +205,11 @@ mod tests {
         for _ in 0..10 {
             e.step(&[1.0]);
         }
-        assert!(e.state[1] > 0.5, "cart accelerates towards +x: {:?}", e.state);
+        assert!(
+            e.state[1] > 0.5,
+            "cart accelerates towards +x: {:?}",
+            e.state
+        );
         assert!(e.state[2] < -0.01, "pole lags behind: {:?}", e.state);
     }
 
@@ -187,7 +224,10 @@ mod tests {
         let (g, m, l, mt) = (9.81f32, 0.1f32, 0.5f32, 1.1f32);
         let acc = (g * theta.sin()) / (l * (4.0 / 3.0 - m * theta.cos().powi(2) / mt));
         let measured = e.state[3] / 0.02;
-        assert!((measured - acc).abs() / acc < 0.05, "measured {measured}, expected {acc}");
+        assert!(
+            (measured - acc).abs() / acc < 0.05,
+            "measured {measured}, expected {acc}"
+        );
     }
 
     #[test]

@@ -66,7 +66,9 @@ pub enum TaskError {
         expected: usize,
     },
     /// An action is NaN or infinite. Finite actions outside [-1, 1] are clamped instead.
-    #[error("action {index} of env {env} is {value}; actions must be finite (finite values are clamped to [-1, 1])")]
+    #[error(
+        "action {index} of env {env} is {value}; actions must be finite (finite values are clamped to [-1, 1])"
+    )]
     NonFiniteAction {
         /// Environment.
         env: usize,
@@ -115,9 +117,21 @@ fn boxed<E: Env + 'static>(n: usize, threads: usize) -> Box<dyn Task> {
 
 /// Every task, in order of difficulty.
 pub const TASKS: &[TaskEntry] = &[
-    TaskEntry { name: "cart-pole", spec: <cart_pole::CartPole as Env>::spec, make: boxed::<cart_pole::CartPole> },
-    TaskEntry { name: "ball-balance", spec: <ball_balance::BallBalance as Env>::spec, make: boxed::<ball_balance::BallBalance> },
-    TaskEntry { name: "quadcopter", spec: <quadcopter::Quadcopter as Env>::spec, make: boxed::<quadcopter::Quadcopter> },
+    TaskEntry {
+        name: "cart-pole",
+        spec: <cart_pole::CartPole as Env>::spec,
+        make: boxed::<cart_pole::CartPole>,
+    },
+    TaskEntry {
+        name: "ball-balance",
+        spec: <ball_balance::BallBalance as Env>::spec,
+        make: boxed::<ball_balance::BallBalance>,
+    },
+    TaskEntry {
+        name: "quadcopter",
+        spec: <quadcopter::Quadcopter as Env>::spec,
+        make: boxed::<quadcopter::Quadcopter>,
+    },
 ];
 
 /// The names of every task.
@@ -127,7 +141,10 @@ pub fn names() -> Vec<&'static str> {
 
 /// The registry entry of a task.
 pub fn entry(name: &str) -> Result<&'static TaskEntry, TaskError> {
-    TASKS.iter().find(|t| t.name == name).ok_or_else(|| TaskError::Unknown(name.to_string()))
+    TASKS
+        .iter()
+        .find(|t| t.name == name)
+        .ok_or_else(|| TaskError::Unknown(name.to_string()))
 }
 
 /// Builds `n_envs` environments of the named task on `threads` threads.

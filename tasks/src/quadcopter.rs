@@ -48,17 +48,23 @@ pub struct Quadcopter {
 
 impl Quadcopter {
     fn read_state(&mut self) {
-        self.world.multibody_state(self.joints[0], &mut self.coords, &mut self.vels);
+        self.world
+            .multibody_state(self.joints[0], &mut self.coords, &mut self.vels);
         let p = self.world.sets.bodies[self.chassis].translation();
         self.distance = (Vector::from(TARGET) - p).length();
     }
 
     fn set_targets(&mut self, targets: &[f32]) {
         for (k, h) in self.joints.iter().enumerate() {
-            if let Some((mb, link)) = self.world.sets.multibody_joints.get_mut(*h) {
-                if let Some(l) = mb.link_mut(link) {
-                    l.joint.data.set_motor_position(JointAxis::AngX, targets[k], SERVO_STIFFNESS, SERVO_DAMPING);
-                }
+            if let Some((mb, link)) = self.world.sets.multibody_joints.get_mut(*h)
+                && let Some(l) = mb.link_mut(link)
+            {
+                l.joint.data.set_motor_position(
+                    JointAxis::AngX,
+                    targets[k],
+                    SERVO_STIFFNESS,
+                    SERVO_DAMPING,
+                );
             }
         }
     }
@@ -71,11 +77,27 @@ impl Env for Quadcopter {
             description: "Fly a quadcopter from its start point to the target 1 m above the origin and hover there, \
                           using four rotor thrusts and two servo joints on each of its four arms.",
             obs: vec![
-                Field::vec3("target_offset", "m", "target position minus chassis position, world frame; the target is (0, 0, 1)"),
-                Field::quat("rot", "chassis orientation; rot.up() is the chassis up axis in the world"),
+                Field::vec3(
+                    "target_offset",
+                    "m",
+                    "target position minus chassis position, world frame; the target is (0, 0, 1)",
+                ),
+                Field::quat(
+                    "rot",
+                    "chassis orientation; rot.up() is the chassis up axis in the world",
+                ),
                 Field::vec3("lin_vel", "m/s", "chassis linear velocity, world frame"),
-                Field::vec3("ang_vel", "rad/s", "chassis angular velocity, world frame (ang_vel.z is spin about the vertical)"),
-                Field::array("joint_pos", 8, "rad", "arm joint angles: 4 arm pitches then 4 rotor rolls, each within +-0.52"),
+                Field::vec3(
+                    "ang_vel",
+                    "rad/s",
+                    "chassis angular velocity, world frame (ang_vel.z is spin about the vertical)",
+                ),
+                Field::array(
+                    "joint_pos",
+                    8,
+                    "rad",
+                    "arm joint angles: 4 arm pitches then 4 rotor rolls, each within +-0.52",
+                ),
             ],
             act_dim: 12,
             act_doc: "actions[0..8]: joint angle targets (4 arm pitches, 4 rotor rolls), -1..1 maps to -30..30 degrees\n\
@@ -95,7 +117,11 @@ impl Env for Quadcopter {
         let chassis = sets.bodies.insert(
             RigidBodyBuilder::dynamic()
                 .translation(Vector::from(TARGET))
-                .additional_mass_properties(MassProperties::new(Vector::ZERO, 0.5, Vector::new(4.8e-4, 4.8e-4, 8.3e-4)))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    0.5,
+                    Vector::new(4.8e-4, 4.8e-4, 8.3e-4),
+                ))
                 .can_sleep(false),
         );
         // Arms first, then rotors, so the multibody's coordinates run: 4 arm pitches, 4 rotor rolls.
@@ -118,11 +144,19 @@ impl Env for Quadcopter {
             let arm = sets.bodies.insert(
                 RigidBodyBuilder::dynamic()
                     .translation(base)
-                    .additional_mass_properties(MassProperties::new(dir * (ARM_LENGTH / 2.0), 0.02, Vector::splat(4e-5)))
+                    .additional_mass_properties(MassProperties::new(
+                        dir * (ARM_LENGTH / 2.0),
+                        0.02,
+                        Vector::splat(4e-5),
+                    ))
                     .can_sleep(false),
             );
             let across = Vector::Z.cross(dir);
-            pitch.push(sets.multibody_joints.insert(chassis, arm, servo(across, dir * ARM_ROOT), true).expect("arm joint"));
+            pitch.push(
+                sets.multibody_joints
+                    .insert(chassis, arm, servo(across, dir * ARM_ROOT), true)
+                    .expect("arm joint"),
+            );
             arms.push(arm);
         }
         let mut rotors = [chassis; 4];
@@ -132,17 +166,40 @@ impl Env for Quadcopter {
             rotors[i] = sets.bodies.insert(
                 RigidBodyBuilder::dynamic()
                     .translation(tip)
-                    .additional_mass_properties(MassProperties::new(Vector::ZERO, 0.03, Vector::splat(3e-5)))
+                    .additional_mass_properties(MassProperties::new(
+                        Vector::ZERO,
+                        0.03,
+                        Vector::splat(3e-5),
+                    ))
                     .can_sleep(false),
             );
-            roll.push(sets.multibody_joints.insert(arms[i], rotors[i], servo(dir, dir * ARM_LENGTH), true).expect("rotor joint"));
+            roll.push(
+                sets.multibody_joints
+                    .insert(arms[i], rotors[i], servo(dir, dir * ARM_LENGTH), true)
+                    .expect("rotor joint"),
+            );
         }
-        let joints = [pitch[0], pitch[1], pitch[2], pitch[3], roll[0], roll[1], roll[2], roll[3]];
+        let joints = [
+            pitch[0], pitch[1], pitch[2], pitch[3], roll[0], roll[1], roll[2], roll[3],
+        ];
         if let Some((mb, _)) = sets.multibody_joints.get_mut(joints[0]) {
             mb.set_self_contacts_enabled(false);
         }
-        let params = IntegrationParameters { dt: DT, num_solver_iterations: 4, max_ccd_substeps: 0, ..IntegrationParameters::default() };
-        let mut q = Quadcopter { world: World::new(sets, params), chassis, rotors, joints, coords: [0.0; 14], vels: [0.0; 14], distance: 0.0 };
+        let params = IntegrationParameters {
+            dt: DT,
+            num_solver_iterations: 4,
+            max_ccd_substeps: 0,
+            ..IntegrationParameters::default()
+        };
+        let mut q = Quadcopter {
+            world: World::new(sets, params),
+            chassis,
+            rotors,
+            joints,
+            coords: [0.0; 14],
+            vels: [0.0; 14],
+            distance: 0.0,
+        };
         if let Some((mb, _)) = q.world.sets.multibody_joints.get_mut(joints[0]) {
             mb.damping_mut().fill(0.0);
         }
@@ -155,9 +212,14 @@ impl Env for Quadcopter {
         if let Some((mb, _)) = self.world.sets.multibody_joints.get_mut(self.joints[0]) {
             mb.damping_mut().fill(0.0);
         }
-        let start = Vector::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(0.5..1.5));
+        let start = Vector::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(0.5..1.5),
+        );
         self.world.sets.bodies[self.chassis].set_position(Pose::from_translation(start), true);
-        self.world.set_multibody_state(self.joints[0], &[0.0; 14], &[0.0; 14]);
+        self.world
+            .set_multibody_state(self.joints[0], &[0.0; 14], &[0.0; 14]);
         self.read_state();
     }
 
@@ -182,7 +244,9 @@ impl Env for Quadcopter {
         let q = *b.rotation();
         let (v, w) = (b.linvel(), b.angvel());
         let off = Vector::from(TARGET) - p;
-        obs[..13].copy_from_slice(&[off.x, off.y, off.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z]);
+        obs[..13].copy_from_slice(&[
+            off.x, off.y, off.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z,
+        ]);
         obs[13..21].copy_from_slice(&self.coords[6..14]);
     }
 
@@ -216,8 +280,10 @@ mod tests {
     fn at_target() -> Quadcopter {
         let mut q = Quadcopter::new();
         q.world.restore();
-        q.world.sets.bodies[q.chassis].set_position(Pose::from_translation(Vector::from(TARGET)), true);
-        q.world.set_multibody_state(q.joints[0], &[0.0; 14], &[0.0; 14]);
+        q.world.sets.bodies[q.chassis]
+            .set_position(Pose::from_translation(Vector::from(TARGET)), true);
+        q.world
+            .set_multibody_state(q.joints[0], &[0.0; 14], &[0.0; 14]);
         q.read_state();
         q
     }
@@ -241,7 +307,9 @@ mod tests {
     fn no_thrust_falls_and_full_thrust_climbs() {
         let mut q = at_target();
         for _ in 0..25 {
-            q.step(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, -1.0]);
+            q.step(&[
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, -1.0, -1.0, -1.0,
+            ]);
         }
         let z = q.world.sets.bodies[q.chassis].translation().z;
         // Free fall for 0.5 s: 1.2 m down, minus what the substeps lose.
@@ -264,7 +332,11 @@ mod tests {
         let mut o = [0.0; 21];
         q.observe(&mut o);
         for j in &o[13..21] {
-            assert!((j - 0.5 * JOINT_LIMIT).abs() < 0.05, "joint {j} vs target {}", 0.5 * JOINT_LIMIT);
+            assert!(
+                (j - 0.5 * JOINT_LIMIT).abs() < 0.05,
+                "joint {j} vs target {}",
+                0.5 * JOINT_LIMIT
+            );
         }
     }
 

@@ -53,19 +53,48 @@ pub struct Field {
 impl Field {
     /// A scalar field.
     pub const fn scalar(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
-        Field { name, width: 1, kind: FieldKind::Scalar, unit, doc }
+        Field {
+            name,
+            width: 1,
+            kind: FieldKind::Scalar,
+            unit,
+            doc,
+        }
     }
     /// A 3-vector field.
     pub const fn vec3(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
-        Field { name, width: 3, kind: FieldKind::Vec3, unit, doc }
+        Field {
+            name,
+            width: 3,
+            kind: FieldKind::Vec3,
+            unit,
+            doc,
+        }
     }
     /// A quaternion field, (x, y, z, w).
     pub const fn quat(name: &'static str, doc: &'static str) -> Field {
-        Field { name, width: 4, kind: FieldKind::Quat, unit: "", doc }
+        Field {
+            name,
+            width: 4,
+            kind: FieldKind::Quat,
+            unit: "",
+            doc,
+        }
     }
     /// An array field of `width` values.
-    pub const fn array(name: &'static str, width: usize, unit: &'static str, doc: &'static str) -> Field {
-        Field { name, width, kind: FieldKind::Array, unit, doc }
+    pub const fn array(
+        name: &'static str,
+        width: usize,
+        unit: &'static str,
+        doc: &'static str,
+    ) -> Field {
+        Field {
+            name,
+            width,
+            kind: FieldKind::Array,
+            unit,
+            doc,
+        }
     }
 }
 
@@ -130,7 +159,12 @@ impl TaskSpec {
         let actions = if self.act_dim == 1 {
             Field::scalar("actions", "", "the action applied in this step, in [-1, 1]")
         } else {
-            Field::array("actions", self.act_dim, "", "the actions applied in this step, each in [-1, 1]")
+            Field::array(
+                "actions",
+                self.act_dim,
+                "",
+                "the actions applied in this step, each in [-1, 1]",
+            )
         };
         fields.push(actions);
         fields
@@ -153,7 +187,12 @@ impl TaskSpec {
             fields.push(PlacedField { field: f, offset });
             offset += width;
         }
-        Layout { task: self.name.to_string(), hash: hex::encode(h.finalize()), row_width: offset, fields }
+        Layout {
+            task: self.name.to_string(),
+            hash: hex::encode(h.finalize()),
+            row_width: offset,
+            fields,
+        }
     }
 
     /// Rust source of the typed `Obs` view reward code compiles against. It refers to the SDK as
@@ -161,14 +200,26 @@ impl TaskSpec {
     pub fn obs_view(&self) -> String {
         let layout = self.layout();
         let mut s = String::new();
-        let _ = writeln!(s, "/// One `{}` environment's observation, as reward code sees it.", self.name);
+        let _ = writeln!(
+            s,
+            "/// One `{}` environment's observation, as reward code sees it.",
+            self.name
+        );
         let _ = writeln!(s, "///");
-        let _ = writeln!(s, "/// Generated from the task's observation spec; layout {}.", layout.hash);
+        let _ = writeln!(
+            s,
+            "/// Generated from the task's observation spec; layout {}.",
+            layout.hash
+        );
         let _ = writeln!(s, "#[derive(Clone, Copy, Debug)]");
         let _ = writeln!(s, "pub struct Obs {{");
         for p in &layout.fields {
             let f = &p.field;
-            let unit = if f.unit.is_empty() { String::new() } else { format!(" [{}]", f.unit) };
+            let unit = if f.unit.is_empty() {
+                String::new()
+            } else {
+                format!(" [{}]", f.unit)
+            };
             let _ = writeln!(s, "    /// {}{unit}", f.doc);
             let _ = writeln!(s, "    pub {}: {},", f.name, f.kind.rust_type(f.width));
         }
@@ -177,14 +228,25 @@ impl TaskSpec {
         let _ = writeln!(s, "    const WIDTH: usize = {};\n", layout.row_width);
         let _ = writeln!(s, "    #[inline(always)]");
         let _ = writeln!(s, "    fn from_row(row: &[f32]) -> Obs {{");
-        let _ = writeln!(s, "        let r: &[f32; {}] = row.try_into().expect(\"row width\");", layout.row_width);
+        let _ = writeln!(
+            s,
+            "        let r: &[f32; {}] = row.try_into().expect(\"row width\");",
+            layout.row_width
+        );
         let _ = writeln!(s, "        Obs {{");
         for p in &layout.fields {
             let (o, f) = (p.offset, &p.field);
             let value = match f.kind {
                 FieldKind::Scalar => format!("r[{o}]"),
-                FieldKind::Vec3 => format!("sdkre_sdk::Vec3::new(r[{o}], r[{}], r[{}])", o + 1, o + 2),
-                FieldKind::Quat => format!("sdkre_sdk::Quat::new(r[{o}], r[{}], r[{}], r[{}])", o + 1, o + 2, o + 3),
+                FieldKind::Vec3 => {
+                    format!("sdkre_sdk::Vec3::new(r[{o}], r[{}], r[{}])", o + 1, o + 2)
+                }
+                FieldKind::Quat => format!(
+                    "sdkre_sdk::Quat::new(r[{o}], r[{}], r[{}], r[{}])",
+                    o + 1,
+                    o + 2,
+                    o + 3
+                ),
                 FieldKind::Array => {
                     let items: Vec<String> = (o..o + f.width).map(|i| format!("r[{i}]")).collect();
                     format!("[{}]", items.join(", "))
@@ -222,8 +284,14 @@ impl TaskSpec {
         for line in self.act_doc.lines() {
             let _ = writeln!(s, "//   {}", line.trim());
         }
-        let _ = writeln!(s, "// The reward is computed after every step from the observation below.");
-        let _ = writeln!(s, "// Vec3 and Quat have: norm(), norm_squared(), dot(), cross(), normalize(), abs(); Quat: rotate(v), up(), angle(), angle_to(q), to_euler().");
+        let _ = writeln!(
+            s,
+            "// The reward is computed after every step from the observation below."
+        );
+        let _ = writeln!(
+            s,
+            "// Vec3 and Quat have: norm(), norm_squared(), dot(), cross(), normalize(), abs(); Quat: rotate(v), up(), angle(), angle_to(q), to_euler()."
+        );
         s.push('\n');
         s.push_str(&self.obs_view());
         s
@@ -235,8 +303,16 @@ impl TaskSpec {
         let mut s = String::new();
         let _ = writeln!(s, "task        {}", l.task);
         let _ = writeln!(s, "layout-hash {}", l.hash);
-        let _ = writeln!(s, "row-width   {} f32 values per env (row-major: env e's row starts at e * {})", l.row_width, l.row_width);
-        let _ = writeln!(s, "\n{:>6} {:>5}  {:<6} {:<16} {:<7} doc", "offset", "width", "kind", "name", "unit");
+        let _ = writeln!(
+            s,
+            "row-width   {} f32 values per env (row-major: env e's row starts at e * {})",
+            l.row_width, l.row_width
+        );
+        let _ = writeln!(
+            s,
+            "\n{:>6} {:>5}  {:<6} {:<16} {:<7} doc",
+            "offset", "width", "kind", "name", "unit"
+        );
         for p in &l.fields {
             let f = &p.field;
             let _ = writeln!(
@@ -270,7 +346,12 @@ mod tests {
                 std::fs::write(&path, &want).unwrap();
             }
             let have = std::fs::read_to_string(&path).unwrap_or_default();
-            assert_eq!(have, want, "{} is stale: run SDKRE_BLESS=1 cargo test -p sdkre-tasks", path.display());
+            assert_eq!(
+                have,
+                want,
+                "{} is stale: run SDKRE_BLESS=1 cargo test -p sdkre-tasks",
+                path.display()
+            );
         }
     }
 
@@ -295,8 +376,21 @@ mod tests {
     #[test]
     fn layout_offsets_and_widths() {
         let l = spec().layout();
-        let offsets: Vec<(&str, usize, usize)> = l.fields.iter().map(|p| (p.field.name, p.offset, p.field.width)).collect();
-        assert_eq!(offsets, vec![("x", 0, 1), ("v", 1, 3), ("q", 4, 4), ("j", 8, 2), ("actions", 10, 2)]);
+        let offsets: Vec<(&str, usize, usize)> = l
+            .fields
+            .iter()
+            .map(|p| (p.field.name, p.offset, p.field.width))
+            .collect();
+        assert_eq!(
+            offsets,
+            vec![
+                ("x", 0, 1),
+                ("v", 1, 3),
+                ("q", 4, 4),
+                ("j", 8, 2),
+                ("actions", 10, 2)
+            ]
+        );
         assert_eq!(l.row_width, 12);
         assert_eq!(spec().row_width(), 12);
         assert_eq!(spec().obs_width(), 10);
@@ -319,12 +413,19 @@ mod tests {
     fn view_reads_every_field_at_its_offset() {
         let v = spec().obs_view();
         assert!(v.contains("pub q: Quat,"), "{v}");
-        assert!(v.contains("q: sdkre_sdk::Quat::new(r[4], r[5], r[6], r[7]),"), "{v}");
+        assert!(
+            v.contains("q: sdkre_sdk::Quat::new(r[4], r[5], r[6], r[7]),"),
+            "{v}"
+        );
         assert!(v.contains("j: [r[8], r[9]],"), "{v}");
         assert!(v.contains("actions: [r[10], r[11]],"), "{v}");
         assert!(v.contains("const WIDTH: usize = 12;"), "{v}");
         let c = spec().context();
         assert!(c.starts_with("// Task `toy`: A toy."), "{c}");
-        assert!(spec().layout_text().contains("     8     2  array  j"), "{}", spec().layout_text());
+        assert!(
+            spec().layout_text().contains("     8     2  array  j"),
+            "{}",
+            spec().layout_text()
+        );
     }
 }

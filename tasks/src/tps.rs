@@ -26,7 +26,11 @@ pub struct TpsTracker {
 impl TpsTracker {
     /// A tracker over the last `window` episodes.
     pub fn new(window: usize) -> TpsTracker {
-        TpsTracker { window: window.max(1), recent: VecDeque::new(), total: 0 }
+        TpsTracker {
+            window: window.max(1),
+            recent: VecDeque::new(),
+            total: 0,
+        }
     }
 
     /// Records a finished episode's TPS.
@@ -40,7 +44,8 @@ impl TpsTracker {
 
     /// The mean over the window, or `None` before any episode finished.
     pub fn mean(&self) -> Option<f64> {
-        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+        (!self.recent.is_empty())
+            .then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
     }
 
     /// Episodes finished so far.

@@ -64,7 +64,14 @@ impl<E: Env> Slot<E> {
 
     /// One step: writes the reward row (post-step observation, then the action) and the next
     /// observation (after an auto-reset when the episode ended).
-    fn step(&mut self, spec: &TaskSpec, agg: TpsAgg, action: &[f32], row: &mut [f32], obs: &mut [f32]) -> Done {
+    fn step(
+        &mut self,
+        spec: &TaskSpec,
+        agg: TpsAgg,
+        action: &[f32],
+        row: &mut [f32],
+        obs: &mut [f32],
+    ) -> Done {
         let mut clamped = [0.0f32; 32];
         let a = &mut clamped[..action.len()];
         for (c, x) in a.iter_mut().zip(action) {
@@ -122,7 +129,14 @@ impl<E: Env> VecTask<E> {
     pub fn new(n_envs: usize, threads: usize) -> VecTask<E> {
         let spec = E::spec();
         let slots = (0..n_envs)
-            .map(|_| Slot { env: E::new(), rng: EnvRng::seed_from_u64(0), steps: 0, perf_sum: 0.0, ended: None, blown_up: false })
+            .map(|_| Slot {
+                env: E::new(),
+                rng: EnvRng::seed_from_u64(0),
+                steps: 0,
+                perf_sum: 0.0,
+                ended: None,
+                blown_up: false,
+            })
             .collect();
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
@@ -132,7 +146,15 @@ impl<E: Env> VecTask<E> {
                 .expect("building the env thread pool")
         });
         let obs = vec![0.0; n_envs * spec.obs_width()];
-        let mut t = VecTask { agg: E::tps_agg(), spec, slots, obs, pool, tracker: TpsTracker::new(100), blowups: 0 };
+        let mut t = VecTask {
+            agg: E::tps_agg(),
+            spec,
+            slots,
+            obs,
+            pool,
+            tracker: TpsTracker::new(100),
+            blowups: 0,
+        };
         t.reset(0);
         t
     }
@@ -149,7 +171,12 @@ impl<E: Env> Task for VecTask<E> {
 
     fn reset(&mut self, seed: u64) {
         let ow = self.spec.obs_width();
-        for (i, (slot, obs)) in self.slots.iter_mut().zip(self.obs.chunks_mut(ow)).enumerate() {
+        for (i, (slot, obs)) in self
+            .slots
+            .iter_mut()
+            .zip(self.obs.chunks_mut(ow))
+            .enumerate()
+        {
             slot.rng = EnvRng::seed_from_u64(seed);
             slot.rng.set_stream(i as u64);
             slot.reset();
@@ -164,12 +191,24 @@ impl<E: Env> Task for VecTask<E> {
     }
 
     fn step(&mut self, actions: &[f32], out: &mut StepResult) -> Result<(), TaskError> {
-        let (n, ad, ow, rw) = (self.slots.len(), self.spec.act_dim, self.spec.obs_width(), self.spec.row_width());
+        let (n, ad, ow, rw) = (
+            self.slots.len(),
+            self.spec.act_dim,
+            self.spec.obs_width(),
+            self.spec.row_width(),
+        );
         if actions.len() != n * ad {
-            return Err(TaskError::ActionShape { got: actions.len(), expected: n * ad });
+            return Err(TaskError::ActionShape {
+                got: actions.len(),
+                expected: n * ad,
+            });
         }
         if let Some(i) = actions.iter().position(|a| !a.is_finite()) {
-            return Err(TaskError::NonFiniteAction { env: i / ad, index: i % ad, value: actions[i] });
+            return Err(TaskError::NonFiniteAction {
+                env: i / ad,
+                index: i % ad,
+                value: actions[i],
+            });
         }
         out.rows.resize(n * rw, 0.0);
         out.dones.resize(n, Done::No);
@@ -181,7 +220,11 @@ impl<E: Env> Task for VecTask<E> {
             .zip(out.rows.par_chunks_mut(rw))
             .zip(self.obs.par_chunks_mut(ow))
             .zip(out.dones.par_iter_mut());
-        let run = |((((slot, a), row), obs), done): ((((&mut Slot<E>, &[f32]), &mut [f32]), &mut [f32]), &mut Done)| {
+        type Item<'a, E> = (
+            (((&'a mut Slot<E>, &'a [f32]), &'a mut [f32]), &'a mut [f32]),
+            &'a mut Done,
+        );
+        let run = |((((slot, a), row), obs), done): Item<'_, E>| {
             *done = slot.step(spec, agg, a, row, obs);
         };
         match &self.pool {
@@ -222,6 +265,9 @@ impl<E: Env> Task for VecTask<E> {
     }
 
     fn stats(&self) -> TaskStats {
-        TaskStats { episodes: self.tracker.total(), blowups: self.blowups }
+        TaskStats {
+            episodes: self.tracker.total(),
+            blowups: self.blowups,
+        }
     }
 }

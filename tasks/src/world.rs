@@ -108,15 +108,25 @@ impl World {
 
     /// Whether two colliders are touching after the last step.
     pub fn touching(&self, a: ColliderHandle, b: ColliderHandle) -> bool {
-        self.sets.narrow_phase.contact_pair(a, b).is_some_and(|p| p.has_any_active_contact())
+        self.sets
+            .narrow_phase
+            .contact_pair(a, b)
+            .is_some_and(|p| p.has_any_active_contact())
     }
 
     /// Sets the generalized coordinates and velocities of the multibody containing `link`
     /// (indexed by assembly id, as after the template's settling step) and moves the link
     /// bodies to match. Entries beyond the multibody's DoFs are ignored.
-    pub fn set_multibody_state(&mut self, link: MultibodyJointHandle, coords: &[f32], vels: &[f32]) {
+    pub fn set_multibody_state(
+        &mut self,
+        link: MultibodyJointHandle,
+        coords: &[f32],
+        vels: &[f32],
+    ) {
         let bodies = &mut self.sets.bodies;
-        let Some((mb, _)) = self.sets.multibody_joints.get_mut(link) else { return };
+        let Some((mb, _)) = self.sets.multibody_joints.get_mut(link) else {
+            return;
+        };
         let n = mb.ndofs();
         let mut disp = vec![0.0; n];
         // The root's pose comes from its rigid body (read by forward kinematics below).
@@ -138,7 +148,10 @@ impl World {
             }
         }
         mb.forward_kinematics(bodies, true);
-        let poses: Vec<(RigidBodyHandle, Pose)> = mb.links().map(|l| (l.rigid_body_handle(), *l.local_to_world())).collect();
+        let poses: Vec<(RigidBodyHandle, Pose)> = mb
+            .links()
+            .map(|l| (l.rigid_body_handle(), *l.local_to_world()))
+            .collect();
         for (h, p) in poses {
             bodies[h].set_position(p, true);
         }
@@ -146,8 +159,15 @@ impl World {
 
     /// The generalized coordinates (per free DoF, assembly order) and velocities of the multibody
     /// containing `link`.
-    pub fn multibody_state(&self, link: MultibodyJointHandle, coords: &mut [f32], vels: &mut [f32]) {
-        let Some((mb, _)) = self.sets.multibody_joints.get(link) else { return };
+    pub fn multibody_state(
+        &self,
+        link: MultibodyJointHandle,
+        coords: &mut [f32],
+        vels: &mut [f32],
+    ) {
+        let Some((mb, _)) = self.sets.multibody_joints.get(link) else {
+            return;
+        };
         let v = mb.generalized_velocity();
         for l in mb.links() {
             let aid = l.assembly_id();

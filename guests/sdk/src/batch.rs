@@ -95,7 +95,15 @@ mod tests {
     #[test]
     fn unit_major_output_with_missing_units_as_zero() {
         let (mut t, mut v) = (Vec::new(), Vec::new());
-        compute_batch(reward, &["a", "b"], &[1.0, 2.0, -1.0, 5.0, 3.0, 4.0], 3, &mut t, &mut v).unwrap();
+        compute_batch(
+            reward,
+            &["a", "b"],
+            &[1.0, 2.0, -1.0, 5.0, 3.0, 4.0],
+            3,
+            &mut t,
+            &mut v,
+        )
+        .unwrap();
         assert_eq!(t, vec![3.0, 5.0, 7.0]);
         assert_eq!(v, vec![1.0, 0.0, 3.0, 2.0, 5.0, 4.0]);
     }
@@ -105,7 +113,8 @@ mod tests {
         let (mut t, mut v) = (Vec::new(), Vec::new());
         let e = compute_batch(reward, &["a"], &[1.0, 2.0], 1, &mut t, &mut v).unwrap_err();
         assert!(e.contains("\"b\""), "{e}");
-        let e = compute_batch(reward, &["a", "b"], &[1.0, 2.0, 3.0], 2, &mut t, &mut v).unwrap_err();
+        let e =
+            compute_batch(reward, &["a", "b"], &[1.0, 2.0, 3.0], 2, &mut t, &mut v).unwrap_err();
         assert!(e.contains("expected 2 envs x 2 = 4"), "{e}");
     }
 }

@@ -20,7 +20,10 @@ impl RewDict {
     /// Used by [`rew_dict!`](crate::rew_dict); not meant to be called directly.
     #[doc(hidden)]
     #[inline(always)]
-    pub fn __from_parts<const N: usize>(names: &'static [&'static str; N], vals: [f32; N]) -> RewDict {
+    pub fn __from_parts<const N: usize>(
+        names: &'static [&'static str; N],
+        vals: [f32; N],
+    ) -> RewDict {
         const { assert!(N <= MAX_UNITS, "rew_dict! holds at most 16 units") };
         let mut values = [0.0; MAX_UNITS];
         values[..N].copy_from_slice(&vals);
@@ -30,7 +33,10 @@ impl RewDict {
     /// A dictionary with no units.
     #[inline]
     pub fn empty() -> RewDict {
-        RewDict { names: &[], values: [0.0; MAX_UNITS] }
+        RewDict {
+            names: &[],
+            values: [0.0; MAX_UNITS],
+        }
     }
 
     /// The unit names, in the order they were written.
@@ -59,12 +65,18 @@ impl RewDict {
 
     /// The value of the unit called `name`.
     pub fn get(&self, name: &str) -> Option<f32> {
-        self.names.iter().position(|n| *n == name).map(|i| self.values[i])
+        self.names
+            .iter()
+            .position(|n| *n == name)
+            .map(|i| self.values[i])
     }
 
     /// `(name, value)` pairs in order.
     pub fn iter(&self) -> impl Iterator<Item = (&'static str, f32)> + '_ {
-        self.names.iter().copied().zip(self.values().iter().copied())
+        self.names
+            .iter()
+            .copied()
+            .zip(self.values().iter().copied())
     }
 }
 
@@ -80,7 +92,6 @@ macro_rules! rew_dict {
 
 #[cfg(test)]
 mod tests {
-    use crate::rew_dict;
 
     #[test]
     fn keeps_names_and_values_in_order() {

@@ -1,0 +1,363 @@
+//! The `sdkre` binary's commands, as a user types them.
+
+use std::path::Path;
+
+use crate::util::{fixture, ok, root, run, tmp};
+
+fn human(task: &str) -> String {
+    root()
+        .join(format!("guests/human/{}.rs", task.replace('-', "_")))
+        .display()
+        .to_string()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn tasks_are_listed_and_shown() {
+    let o = ok(&["task", "list"]);
+    for t in ["cart-pole", "ball-balance", "quadcopter"] {
+        assert!(o.stdout.contains(t), "{}", o.stdout);
+    }
+    assert!(
+        ok(&["task", "show", "cart-pole", "--view"])
+            .stdout
+            .contains("pub pole_angle: f32,")
+    );
+    assert!(
+        ok(&["task", "show", "ball-balance", "--layout"])
+            .stdout
+            .contains("row-width   26")
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&["task", "show", "quadcopter", "--json"]).stdout).unwrap();
+    assert_eq!(j["act_dim"], 12);
+    let bad = run(&["task", "show", "pendulum"]);
+    assert_eq!(bad.code, 2);
+    assert!(
+        bad.stderr
+            .starts_with("error[usage]: unknown task `pendulum`"),
+        "{}",
+        bad.stderr
+    );
+    let bad = run(&["frobnicate"]);
+    assert_eq!(bad.code, 2);
+    assert!(bad.stderr.starts_with("error[usage]:"), "{}", bad.stderr);
+}
+
+#[test]
+fn build_then_eval_matches_the_native_reward() {
+    let d = tmp();
+    let wasm = d.path().join("cp.wasm");
+    let o = ok(&[
+        "build",
+        &human("cart-pole"),
+        "--task",
+        "cart-pole",
+        "-o",
+        p(&wasm),
+    ]);
+    assert!(o.stdout.contains("upright_reward"), "{}", o.stdout);
+    let args = [
+        "--task",
+        "cart-pole",
+        "--envs",
+        "16",
+        "--steps",
+        "30",
+        "--json",
+    ];
+    let sandboxed: serde_json::Value =
+        serde_json::from_str(&ok(&[&["eval", p(&wasm)][..], &args].concat()).stdout).unwrap();
+    let native: serde_json::Value =
+        serde_json::from_str(&ok(&[&["eval", "human", "--native"][..], &args].concat()).stdout)
+            .unwrap();
+    assert_eq!(
+        sandboxed["values"], native["values"],
+        "sandboxed and native rewards must agree"
+    );
+    assert!(sandboxed["values"]["fail_penalty"]["min"].as_f64().unwrap() <= 0.0);
+    // A component built for one task is refused by another.
+    let o = run(&["eval", p(&wasm), "--task", "ball-balance"]);
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.starts_with("error[load]:") && o.stderr.contains("built for task `cart-pole`"),
+        "{}",
+        o.stderr
+    );
+}
+
+#[test]
+fn rejected_and_trapping_rewards_fail_with_their_category() {
+    let d = tmp();
+    let bad = d.path().join("bad.rs");
+    std::fs::write(&bad, "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { let f = std::fs::read(\"/etc/passwd\"); (0.0, rew_dict!{}) }").unwrap();
+    let o = run(&[
+        "build",
+        p(&bad),
+        "--task",
+        "cart-pole",
+        "-o",
+        p(&d.path().join("x.wasm")),
+    ]);
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.starts_with("error[validate]:"), "{}", o.stderr);
+    assert!(!d.path().join("x.wasm").exists());
+    let panic = root().join("guests/examples/hostile/panic.rs");
+    let o = run(&["eval", p(&panic), "--task", "cart-pole", "--steps", "3"]);
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.starts_with("error[panic]:") && o.stderr.contains("reward exploded"),
+        "{}",
+        o.stderr
+    );
+}
+
+#[test]
+fn decouple_prints_units_and_refuses_rewards_without_any() {
+    let d = tmp();
+    let f = d.path().join("r.rs");
+    std::fs::write(&f, fixture("guests/human/ball_balance.rs")).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&["decouple", p(&f), "--json"]).stdout).unwrap();
+    assert_eq!(j["stage"], 1);
+    assert_eq!(j["units"][0]["name"], "pos_reward");
+    assert!(
+        j["units"][0]["snippet"]
+            .as_str()
+            .unwrap()
+            .contains("fn pos_reward(o: &Obs) -> f32")
+    );
+    std::fs::write(
+        &f,
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { (1.0, RewDict::empty()) }",
+    )
+    .unwrap();
+    let o = run(&["decouple", p(&f)]);
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.starts_with("error[decouple]:"), "{}", o.stderr);
+}
+
+#[test]
+fn score_reads_a_log_and_reports_bad_lines() {
+    let d = tmp();
+    let log = d.path().join("log.jsonl");
+    let rows: Vec<String> = (0..10)
+        .map(|i| format!(r#"{{"iteration": {i}, "env_steps": {}, "tps": {}, "total_reward": 1.0, "units": {{"up": {}, "flat": 0.5}}}}"#, i * 100, i * 10, 0.1 * i as f64))
+        .collect();
+    std::fs::write(&log, rows.join("\n")).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(&ok(&["score", p(&log), "--json"]).stdout).unwrap();
+    assert!((j["up"]["s1"].as_f64().unwrap() - 1.0).abs() < 1e-9, "{j}");
+    assert_eq!(j["flat"]["s1"], 0.0);
+    let dropped: serde_json::Value =
+        serde_json::from_str(&ok(&["score", p(&log), "--json", "--drop", "s1"]).stdout).unwrap();
+    assert_ne!(dropped["up"]["score"], j["up"]["score"]);
+    std::fs::write(&log, format!("{}\nnot json\n", rows[0])).unwrap();
+    let o = run(&["score", p(&log)]);
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.starts_with("error[log]:") && o.stderr.contains("line 2"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(run(&["score", p(&log), "--drop", "s9"]).code, 2);
+}
+
+#[test]
+fn kb_commands_round_trip_and_refuse_malformed_files() {
+    let d = tmp();
+    let kb = d.path().join("kb.json");
+    let mut base = sdkre::kb::KnowledgeBase::default();
+    for (i, (name, s)) in [("up", 0.9), ("mid", 0.6), ("low", 0.2)].iter().enumerate() {
+        let score = sdkre::score::UnitScore {
+            s1: *s,
+            s2: *s,
+            s3: *s,
+            s4: *s,
+            score: *s,
+            tier: sdkre::score::Tier::of(*s),
+        };
+        let snippet = format!("fn {name}(o: &Obs) -> f32 {{ {i}.0 }}");
+        let origin = sdkre::kb::Origin {
+            run: "t".into(),
+            iteration: 1,
+            candidate: Some(i as u32),
+            at: 0,
+        };
+        base.upsert(&sdkre::kb::Finding {
+            name,
+            task: "cart-pole",
+            snippet: &snippet,
+            expr: "e",
+            score: &score,
+            origin,
+        });
+    }
+    base.save(&kb).unwrap();
+    let list = ok(&["kb", "list", "--kb", p(&kb)]).stdout;
+    assert!(
+        list.find("up").unwrap() < list.find("mid").unwrap(),
+        "{list}"
+    );
+    assert!(
+        ok(&["kb", "show", "mid", "--kb", p(&kb)])
+            .stdout
+            .contains("fn mid(o: &Obs)")
+    );
+    let exported = d.path().join("copy.json");
+    ok(&["kb", "export", "--kb", p(&kb), "-o", p(&exported)]);
+    let pruned: serde_json::Value = serde_json::from_str(
+        &ok(&["kb", "prune", "--kb", p(&kb), "--below", "0.4", "--json"]).stdout,
+    )
+    .unwrap();
+    assert_eq!(pruned["removed"], 1);
+    let imported: serde_json::Value =
+        serde_json::from_str(&ok(&["kb", "import", p(&exported), "--kb", p(&kb), "--json"]).stdout)
+            .unwrap();
+    assert_eq!(imported["added"], 1);
+    assert_eq!(imported["merged"], 2);
+    std::fs::write(&kb, "{ not a kb").unwrap();
+    let o = run(&["kb", "prune", "--kb", p(&kb)]);
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.starts_with("error[kb]:") && o.stderr.contains("left untouched"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(std::fs::read_to_string(&kb).unwrap(), "{ not a kb");
+}
+
+fn log_rows(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn train_writes_log_config_and_policy_and_play_evaluates_it() {
+    let d = tmp();
+    let out = d.path().join("run");
+    let o = ok(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--steps",
+        "8192",
+        "--envs",
+        "32",
+        "--seed",
+        "3",
+        "--out",
+        p(&out),
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_str(&o.stdout).unwrap();
+    assert_eq!(report["env_steps"], 8192);
+    let rows = log_rows(&out);
+    assert_eq!(rows.len(), 2);
+    for key in [
+        "iteration",
+        "env_steps",
+        "tps",
+        "total_reward",
+        "units",
+        "losses",
+        "approx_kl",
+        "clipfrac",
+        "explained_variance",
+        "fps",
+    ] {
+        assert!(
+            rows[1].get(key).is_some(),
+            "log row lacks {key}: {}",
+            rows[1]
+        );
+    }
+    assert!(rows[1]["units"]["upright_reward"].as_f64().unwrap() > 0.0);
+    assert!(rows[1]["losses"]["value"].as_f64().unwrap().is_finite());
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["ppo"]["clip"].as_f64().unwrap(), 0.2f32 as f64);
+    let play: serde_json::Value =
+        serde_json::from_str(&ok(&["play", p(&out), "--episodes", "3", "--json"]).stdout).unwrap();
+    assert_eq!(play["episodes"].as_array().unwrap().len(), 3);
+    assert!(play["tps"].as_f64().unwrap() >= 1.0);
+    // Same seed, one thread: the same run, bit for bit (timings aside).
+    let again = d.path().join("again");
+    ok(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--steps",
+        "8192",
+        "--envs",
+        "32",
+        "--seed",
+        "3",
+        "--out",
+        p(&again),
+    ]);
+    for (a, b) in rows.iter().zip(log_rows(&again)) {
+        for key in ["tps", "total_reward", "units", "losses", "approx_kl"] {
+            assert_eq!(a[key], b[key], "{key} differs between identical runs");
+        }
+    }
+    assert_eq!(
+        std::fs::read(out.join("policy.json")).unwrap(),
+        std::fs::read(again.join("policy.json")).unwrap()
+    );
+}
+
+#[test]
+fn a_reward_that_traps_mid_training_stops_it_cleanly() {
+    let d = tmp();
+    let src = d.path().join("late_panic.rs");
+    // Fine while the pole is near upright; panics once a falling pole passes 0.15 rad.
+    std::fs::write(
+        &src,
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    if o.pole_angle.abs() > 0.15 { panic!(\"pole at {}\", o.pole_angle); }\n    (1.0, rew_dict! { \"alive\" => 1.0 })\n}\n",
+    )
+    .unwrap();
+    let out = d.path().join("run");
+    let o = run(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        p(&src),
+        "--steps",
+        "8192",
+        "--envs",
+        "16",
+        "--out",
+        p(&out),
+    ]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr
+            .starts_with("error[panic]: training stopped: iteration 1"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("pole at"), "{}", o.stderr);
+    assert!(out.join("log.jsonl").exists() && out.join("config.json").exists());
+    let o = run(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--envs",
+        "0",
+    ]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+}

@@ -1,0 +1,325 @@
+//! `sdkre evolve`: the whole SD-KRE loop on tiny budgets, offline and against a loopback LLM.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use crate::llm_server::{Canned, Server};
+use crate::util::{ok, run, sdkre, tmp};
+
+const TINY: &[&str] = &[
+    "--task",
+    "cart-pole",
+    "--iterations",
+    "2",
+    "--samples",
+    "3",
+    "--train-steps",
+    "8192",
+    "--envs",
+    "64",
+    "--seed",
+    "5",
+];
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    )
+    .unwrap()
+}
+
+fn fitness(dir: &Path) -> Vec<Option<f64>> {
+    let mut out = Vec::new();
+    for i in 1..=2 {
+        for j in 0..3 {
+            out.push(
+                json(&dir.join(format!("iter_{i:02}/cand_{j:02}/result.json")))["fitness"].as_f64(),
+            );
+        }
+    }
+    out
+}
+
+#[test]
+fn offline_evolve_runs_to_the_end_and_a_killed_run_resumes_identically() {
+    let d = tmp();
+    let whole = d.path().join("whole");
+    let o = ok(&[&["evolve"][..], TINY, &["--out", whole.to_str().unwrap()]].concat());
+    assert!(o.stderr.contains("not an LLM"), "{}", o.stderr);
+    assert!(o.stdout.contains("best TPS"), "{}", o.stdout);
+    let s = json(&whole.join("summary.json"));
+    assert_eq!(s["finished"], true);
+    assert_eq!(s["per_iteration"].as_array().unwrap().len(), 2);
+    assert!(s["best_tps"].as_f64().unwrap() > 0.0);
+    assert!(whole.join("best_reward.rs").exists());
+    assert!(
+        !json(&whole.join("kb.json"))["records"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    let prompt2 = std::fs::read_to_string(whole.join("iter_02/prompt.md")).unwrap();
+    assert!(
+        prompt2.contains("/10 (") && prompt2.contains("```rust"),
+        "{prompt2}"
+    );
+    for stage in ["propose", "decouple", "compile", "train", "score", "kb"] {
+        assert!(
+            s["per_iteration"][0]["times"].get(stage).is_some(),
+            "no {stage} time"
+        );
+    }
+    let whole_fitness = fitness(&whole);
+    assert!(
+        whole_fitness.iter().all(Option::is_some),
+        "{whole_fitness:?}"
+    );
+
+    // The same run, killed with SIGKILL once its first candidate has finished, then resumed.
+    let cut = d.path().join("cut");
+    let mut child = sdkre()
+        .args([&["evolve"][..], TINY, &["--out", cut.to_str().unwrap()]].concat())
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !cut.join("iter_01/cand_00/result.json").exists()
+        && !cut.join("iter_01/cand_01/result.json").exists()
+    {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "no candidate finished"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !cut.join("iter_02/record.json").exists(),
+        "the run was killed too late to test resuming"
+    );
+    let kept: Vec<(std::path::PathBuf, Vec<u8>)> = (0..3)
+        .map(|j| cut.join(format!("iter_01/cand_{j:02}/result.json")))
+        .filter(|p| p.exists())
+        .map(|p| (p.clone(), std::fs::read(&p).unwrap()))
+        .collect();
+    let o = ok(&["evolve", "--resume", cut.to_str().unwrap()]);
+    assert!(o.stdout.contains("best TPS"), "{}", o.stdout);
+    for (p, bytes) in kept {
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            bytes,
+            "{} was redone",
+            p.display()
+        );
+    }
+    assert_eq!(
+        fitness(&cut),
+        whole_fitness,
+        "the resumed run must equal the uninterrupted one"
+    );
+    assert_eq!(json(&cut.join("summary.json"))["finished"], true);
+    // A second `evolve` into a run directory is refused, not mixed in.
+    let o = run(&[&["evolve"][..], TINY, &["--out", cut.to_str().unwrap()]].concat());
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.contains("already holds a run"), "{}", o.stderr);
+}
+
+const GOOD: &str = "Here is a reward.\n\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let upright_reward = 1.0 - o.pole_angle * o.pole_angle;\n    let cart_penalty = -0.05 * o.cart_pos.abs();\n    let total = upright_reward + cart_penalty;\n    (total, rew_dict! { \"upright_reward\" => upright_reward, \"cart_penalty\" => cart_penalty })\n}\n```\n";
+const NO_CODE: &str = "I am sorry, I cannot write code today.";
+const BAD_RUST: &str = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let x: f32 = o.no_such_field;\n    (x, rew_dict! { \"x\" => x })\n}\n```";
+
+fn llm_config(dir: &Path, server: &Server, extra: &str) -> String {
+    let p = dir.join("llm.toml");
+    std::fs::write(&p, format!("[llm]\nbase_url = \"{}\"\nmodel = \"test-model\"\ntimeout_secs = 2\nmax_retries = 3\nbackoff_secs = 0.05\n{extra}", server.base_url)).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn the_llm_proposer_drives_the_loop_through_retries_and_bad_replies() {
+    let d = tmp();
+    let server = Server::start(vec![
+        Canned::status(429).header("retry-after", "1"),
+        Canned::status(500),
+        Canned::choices(&[
+            (GOOD, "stop"),
+            (NO_CODE, "stop"),
+            (&GOOD[..GOOD.len() / 2], "length"),
+            (BAD_RUST, "stop"),
+        ]),
+        Canned::choices(&[(GOOD, "stop")]).slow(Duration::from_secs(4)),
+        Canned::choices(&[
+            (GOOD, "stop"),
+            (GOOD, "stop"),
+            (GOOD, "stop"),
+            (GOOD, "stop"),
+        ]),
+    ]);
+    let cfg = llm_config(d.path(), &server, "");
+    let out = d.path().join("run");
+    let started = Instant::now();
+    let args = [
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--proposer",
+        "llm",
+        "--config",
+        &cfg,
+        "--iterations",
+        "2",
+        "--samples",
+        "4",
+        "--train-steps",
+        "4096",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let done = sdkre()
+        .env("SDKRE_LLM_API_KEY", "sk-test-123")
+        .args(args)
+        .output()
+        .unwrap();
+    let o = crate::util::Out {
+        code: done.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&done.stdout).into(),
+        stderr: String::from_utf8_lossy(&done.stderr).into(),
+    };
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        started.elapsed() >= Duration::from_millis(900),
+        "Retry-After: 1 was not honoured"
+    );
+    assert!(o.stderr.contains("LLM `test-model`"), "{}", o.stderr);
+    let reqs = server.requests();
+    // 429, 500, then the first round; a slow reply (timed out, retried), then the second round.
+    assert_eq!(reqs.len(), 5, "{reqs:?}");
+    assert!(
+        reqs[0].line.starts_with("POST /v1/chat/completions"),
+        "{}",
+        reqs[0].line
+    );
+    assert_eq!(reqs[0].body["model"], "test-model");
+    assert!(
+        reqs[0]
+            .headers
+            .iter()
+            .any(|(k, v)| k == "authorization" && v == "Bearer sk-test-123"),
+        "{:?}",
+        reqs[0].headers
+    );
+    assert!(
+        !std::fs::read_to_string(out.join("config.json"))
+            .unwrap()
+            .contains("sk-test"),
+        "the key must not be saved"
+    );
+    assert_eq!(reqs[0].body["n"], 4);
+    assert_eq!(reqs[0].body["messages"][0]["role"], "system");
+    let first_prompt = reqs[0].body["messages"][1]["content"].as_str().unwrap();
+    assert!(
+        first_prompt.contains("pub pole_angle: f32"),
+        "the prompt must carry the Obs view"
+    );
+    let r = |j: u32| json(&out.join(format!("iter_01/cand_{j:02}/result.json")));
+    assert!(r(0)["fitness"].as_f64().is_some(), "{}", r(0));
+    assert_eq!(r(1)["error"]["category"], "extract", "{}", r(1));
+    assert_eq!(r(2)["error"]["category"], "llm", "{}", r(2));
+    assert!(
+        r(2)["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("truncated")
+    );
+    assert_eq!(r(3)["error"]["category"], "compile", "{}", r(3));
+    assert!(
+        r(3)["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("no_such_field")
+    );
+    // The second prompt carries the scored units and the first round's errors.
+    let second = reqs[4].body["messages"][1]["content"].as_str().unwrap();
+    assert!(
+        second.contains("Unit `upright_reward`: score") && second.contains("/10"),
+        "{second}"
+    );
+    assert!(
+        second.contains("error[compile]") && second.contains("no_such_field"),
+        "{second}"
+    );
+    let usage = json(&out.join("iter_01/cand_00/usage.json"));
+    assert_eq!(usage["prompt_tokens"], 321);
+    assert_eq!(json(&out.join("summary.json"))["finished"], true);
+    assert!(
+        std::fs::read_to_string(out.join("iter_01/cand_01/reply.md"))
+            .unwrap()
+            .contains("cannot write code")
+    );
+}
+
+#[test]
+fn an_unreachable_or_broken_endpoint_is_a_clear_llm_error() {
+    let d = tmp();
+    let server = Server::start(vec![Canned {
+        status: 200,
+        headers: Vec::new(),
+        body: "<html>oops".into(),
+        delay: Duration::ZERO,
+    }]);
+    let cfg = llm_config(d.path(), &server, "");
+    let out = d.path().join("run");
+    let o = run(&[
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--proposer",
+        "llm",
+        "--config",
+        &cfg,
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "4096",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("error[llm]: every proposal of iteration 1 failed")
+            && o.stderr.contains("not JSON"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("--resume"), "{}", o.stderr);
+    let s400 = Server::start(vec![Canned::status(401)]);
+    let cfg = llm_config(d.path(), &s400, "");
+    let o = run(&[
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--proposer",
+        "llm",
+        "--config",
+        &cfg,
+        "--iterations",
+        "1",
+        "--samples",
+        "1",
+        "--train-steps",
+        "4096",
+        "--out",
+        d.path().join("r2").to_str().unwrap(),
+    ]);
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.contains("401") && o.stderr.contains("scripted failure"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(s400.requests().len(), 1, "a 401 is not retried");
+}
