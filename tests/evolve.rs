@@ -323,3 +323,128 @@ fn an_unreachable_or_broken_endpoint_is_a_clear_llm_error() {
     );
     assert_eq!(s400.requests().len(), 1, "a 401 is not retried");
 }
+
+fn tiny(d: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let out = d.join(name);
+    let base = [
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--samples",
+        "2",
+        "--train-steps",
+        "4096",
+        "--envs",
+        "32",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    ok(&[&base[..], extra].concat());
+    out
+}
+
+#[test]
+fn modes_and_ablations_change_what_the_loop_does() {
+    let d = tmp();
+    // Eureka: the second prompt carries the best reward and a reward reflection.
+    let eureka = tiny(
+        d.path(),
+        "eureka",
+        &["--mode", "eureka", "--iterations", "2"],
+    );
+    let p2 = std::fs::read_to_string(eureka.join("iter_02/prompt.md")).unwrap();
+    assert!(
+        p2.contains("Reward reflection") && p2.contains("Max:") && p2.contains("task_score (TPS)"),
+        "{p2}"
+    );
+    assert!(p2.contains("pub fn compute_reward"), "{p2}");
+    assert!(!p2.contains("/10 ("), "Eureka prompts show no KB scores");
+    // Text2Reward: one zero-shot round, whatever --iterations says.
+    let t2r = tiny(
+        d.path(),
+        "t2r",
+        &["--mode", "text2reward", "--iterations", "3"],
+    );
+    assert_eq!(json(&t2r.join("summary.json"))["iterations_done"], 1);
+    assert!(
+        std::fs::read_to_string(t2r.join("iter_01/prompt.md"))
+            .unwrap()
+            .contains("in one attempt")
+    );
+    // Human: the human reward, trained with different seeds.
+    let human = tiny(d.path(), "human", &["--mode", "human"]);
+    let src = std::fs::read_to_string(human.join("iter_01/cand_01/reward.rs")).unwrap();
+    assert!(src.contains("FAIL_ANGLE"), "{src}");
+    let s = json(&human.join("summary.json"));
+    assert!(s["proposer"].as_str().unwrap().contains("human"));
+    // No decoupling: the KB holds whole rewards.
+    let whole = tiny(d.path(), "whole", &["--no-decouple", "--iterations", "1"]);
+    let kb = json(&whole.join("kb.json"));
+    assert!(
+        kb["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["name"] == "reward"
+                && r["snippet"].as_str().unwrap().contains("compute_reward")),
+        "{kb}"
+    );
+    // No KB: only the last iteration's units are kept.
+    let nokb = tiny(d.path(), "nokb", &["--no-kb", "--iterations", "2"]);
+    let kb = json(&nokb.join("kb.json"));
+    assert!(
+        kb["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|r| r["last_found"]["iteration"] == 2),
+        "{kb}"
+    );
+    // Dropping S1 renormalises the rest: scores differ from the full weighting on the same logs.
+    let full = tiny(d.path(), "full", &["--iterations", "1"]);
+    let dropped = tiny(
+        d.path(),
+        "drop",
+        &["--iterations", "1", "--drop-score", "s1"],
+    );
+    let u =
+        |dir: &Path| json(&dir.join("iter_01/cand_00/result.json"))["units"][0]["score"].clone();
+    assert_eq!(u(&full)["s1"], u(&dropped)["s1"]);
+    assert_ne!(u(&full)["score"], u(&dropped)["score"]);
+    assert_eq!(json(&dropped.join("config.json"))["score"]["drop"][0], "s1");
+}
+
+#[test]
+fn concurrent_requests_serve_samples_when_n_is_off() {
+    let d = tmp();
+    let server = Server::start(vec![Canned::choices(&[(GOOD, "stop")])]);
+    let cfg = llm_config(d.path(), &server, "use_n = false\nconcurrency = 3\n");
+    let out = d.path().join("run");
+    ok(&[
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--proposer",
+        "llm",
+        "--config",
+        &cfg,
+        "--iterations",
+        "1",
+        "--samples",
+        "3",
+        "--train-steps",
+        "4096",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let reqs = server.requests();
+    assert_eq!(reqs.len(), 3);
+    assert!(reqs.iter().all(|r| r.body["n"] == 1));
+    for j in 0..3 {
+        assert!(
+            json(&out.join(format!("iter_01/cand_{j:02}/result.json")))["fitness"]
+                .as_f64()
+                .is_some()
+        );
+    }
+}

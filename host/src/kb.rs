@@ -651,6 +651,37 @@ mod tests {
     }
 
     #[test]
+    fn concurrent_locked_updates_lose_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("kb.json");
+        std::thread::scope(|sc| {
+            for t in 0..4 {
+                let p = &p;
+                sc.spawn(move || {
+                    for i in 0..25 {
+                        let s = score(0.5);
+                        let snippet = format!("fn u(o: &Obs) -> f32 {{ {t}.{i} }}");
+                        update(p, |kb| kb.upsert(&finding("u", &snippet, &s, 0))).unwrap();
+                    }
+                });
+            }
+        });
+        assert_eq!(
+            KnowledgeBase::load(&p).unwrap().len(),
+            100,
+            "every update must survive"
+        );
+        assert!(
+            !dir.path().read_dir().unwrap().any(|e| e
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains(".tmp")),
+            "no temp files left"
+        );
+    }
+
+    #[test]
     fn round_trips_through_a_file() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("sub/kb.json");

@@ -4,6 +4,7 @@ pub mod atomic;
 pub mod compile;
 pub mod decouple;
 pub mod evolve;
+mod fuzz;
 pub mod hash;
 pub mod jail;
 pub mod kb;

@@ -7,24 +7,27 @@ use sdkre_sdk::{RewDict, RewardObs, compute_batch};
 
 use crate::reward::{RewardError, RewardFn, RewardOutput, check_output};
 
-/// A reward function compiled natively.
-pub struct NativeReward<O: RewardObs> {
-    f: fn(&O) -> (f32, RewDict),
+/// A reward function compiled natively. `F` is the function's own type, so the per-env call is
+/// inlined into the batch loop just as it is inside a component.
+pub struct NativeReward<O: RewardObs, F = fn(&O) -> (f32, RewDict)> {
+    f: F,
+    _obs: std::marker::PhantomData<fn(&O)>,
     units: Vec<String>,
     names: Vec<&'static str>,
     total: Vec<f32>,
     values: Vec<f32>,
 }
 
-impl<O: RewardObs> NativeReward<O> {
+impl<O: RewardObs, F: Fn(&O) -> (f32, RewDict)> NativeReward<O, F> {
     /// A native reward with its declared unit names (as the validator finds them in its source).
-    pub fn new(f: fn(&O) -> (f32, RewDict), units: &[String]) -> NativeReward<O> {
+    pub fn new(f: F, units: &[String]) -> NativeReward<O, F> {
         let names = units
             .iter()
             .map(|u| &*Box::leak(u.clone().into_boxed_str()))
             .collect();
         NativeReward {
             f,
+            _obs: std::marker::PhantomData,
             units: units.to_vec(),
             names,
             total: Vec::new(),
@@ -33,7 +36,7 @@ impl<O: RewardObs> NativeReward<O> {
     }
 }
 
-impl<O: RewardObs> RewardFn for NativeReward<O> {
+impl<O: RewardObs, F: Fn(&O) -> (f32, RewDict)> RewardFn for NativeReward<O, F> {
     fn units(&self) -> &[String] {
         &self.units
     }
@@ -49,7 +52,7 @@ impl<O: RewardObs> RewardFn for NativeReward<O> {
         out: &mut RewardOutput,
     ) -> Result<(), RewardError> {
         compute_batch::<O, _>(
-            self.f,
+            &self.f,
             &self.names,
             obs,
             n_envs,

@@ -44,11 +44,21 @@ where
     total.reserve(n_envs);
     values.clear();
     values.resize(units.len() * n_envs, 0.0);
+    // The dictionary names of the last env that matched `units` in order: a dictionary written
+    // once returns the same static slice for every env, so one comparison serves the batch.
+    let mut matched: Option<&'static [&'static str]> = None;
     for (e, row) in obs.chunks_exact(O::WIDTH).enumerate() {
         let (t, dict) = f(&O::from_row(row));
         total.push(t);
         let names = dict.names();
-        if names == units {
+        let in_order = matched.is_some_and(|m| core::ptr::eq(m, names)) || {
+            let eq = names == units;
+            if eq {
+                matched = Some(names);
+            }
+            eq
+        };
+        if in_order {
             for (u, v) in dict.values().iter().enumerate() {
                 values[u * n_envs + e] = *v;
             }

@@ -427,6 +427,113 @@ fn gaussian_logp(a: &[f32], mu: &[f32], log_std: &[f32]) -> f32 {
     s
 }
 
+/// One minibatch of PPO samples (advantages already normalised).
+struct Minibatch<'a> {
+    obs: &'a [f32],
+    actions: &'a [f32],
+    old_logp: &'a [f32],
+    adv: &'a [f32],
+    returns: &'a [f32],
+}
+
+/// Means of a minibatch's loss terms.
+#[derive(Clone, Copy, Debug, Default)]
+struct MbStats {
+    policy: f64,
+    value: f64,
+    kl: f64,
+    clipfrac: f64,
+    entropy: f64,
+    /// The loss the gradient is of: policy − ent_coef·entropy + vf_coef·value (read by the
+    /// gradient test).
+    #[cfg_attr(not(test), allow(dead_code))]
+    loss: f64,
+}
+
+#[derive(Default)]
+struct Scratch {
+    actor: Cache,
+    critic: Cache,
+    d_mu: Vec<f32>,
+    d_v: Vec<f32>,
+}
+
+/// The PPO loss of one minibatch; its gradient is added to `grad_actor` (actor weights, then
+/// log-std) and `grad_critic`.
+fn minibatch_loss(
+    policy: &Policy,
+    p: &PpoConfig,
+    mb: &Minibatch<'_>,
+    s: &mut Scratch,
+    grad_actor: &mut [f32],
+    grad_critic: &mut [f32],
+) -> MbStats {
+    let ad = policy.log_std.len();
+    let b = mb.old_logp.len();
+    policy.actor.forward(mb.obs, b, &mut s.actor);
+    policy.critic.forward(mb.obs, b, &mut s.critic);
+    s.d_mu.clear();
+    s.d_mu.resize(b * ad, 0.0);
+    s.d_v.clear();
+    s.d_v.resize(b, 0.0);
+    let inv_std: Vec<f32> = policy.log_std.iter().map(|l| (-l).exp()).collect();
+    let off = policy.actor.len();
+    let (mut pl, mut vl, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for r in 0..b {
+        let a = &mb.actions[r * ad..(r + 1) * ad];
+        let mu = &s.actor.output()[r * ad..(r + 1) * ad];
+        let log_ratio = gaussian_logp(a, mu, &policy.log_std) - mb.old_logp[r];
+        let ratio = log_ratio.exp();
+        let av = mb.adv[r];
+        let unclipped = -av * ratio;
+        let clipped = -av * ratio.clamp(1.0 - p.clip, 1.0 + p.clip);
+        pl += unclipped.max(clipped) as f64;
+        kl += ((ratio - 1.0) - log_ratio) as f64;
+        if (ratio - 1.0).abs() > p.clip {
+            cf += 1.0;
+        }
+        // d(surrogate)/d(logp): −A·ratio where the unclipped term is the max, else 0.
+        let d_logp = if unclipped >= clipped {
+            -av * ratio / b as f32
+        } else {
+            0.0
+        };
+        if d_logp != 0.0 {
+            for j in 0..ad {
+                let z = (a[j] - mu[j]) * inv_std[j];
+                s.d_mu[r * ad + j] = d_logp * z * inv_std[j];
+                grad_actor[off + j] += d_logp * (z * z - 1.0);
+            }
+        }
+        let err = s.critic.output()[r] - mb.returns[r];
+        vl += 0.5 * (err as f64) * (err as f64);
+        s.d_v[r] = p.vf_coef * err / b as f32;
+    }
+    for j in 0..ad {
+        grad_actor[off + j] -= p.ent_coef;
+    }
+    let entropy: f64 = policy
+        .log_std
+        .iter()
+        .map(|l| (*l + 0.5 * (LOG_2PI + 1.0)) as f64)
+        .sum();
+    policy
+        .actor
+        .backward(&mut s.actor, b, &s.d_mu, &mut grad_actor[..off]);
+    policy
+        .critic
+        .backward(&mut s.critic, b, &s.d_v, grad_critic);
+    let n = b as f64;
+    MbStats {
+        policy: pl / n,
+        value: vl / n,
+        kl: kl / n,
+        clipfrac: cf / n,
+        entropy,
+        loss: pl / n - p.ent_coef as f64 * entropy + p.vf_coef as f64 * vl / n,
+    }
+}
+
 /// Trains a policy on `cfg.task` with `reward`, writing files into `files` when given, and calling
 /// `observe` after every iteration.
 pub fn train(
@@ -499,7 +606,10 @@ pub fn train(
     let mut adv = vec![0.0f32; n];
     let mut returns = vec![0.0f32; n];
     let mut order: Vec<usize> = (0..n).collect();
-    let (mut mb_obs, mut d_mu, mut d_v) = (Vec::new(), Vec::new(), Vec::new());
+    let mut mb_obs = Vec::new();
+    let (mut mb_act, mut mb_old, mut mb_adv, mut mb_ret) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut scratch = Scratch::default();
     let mut grad_actor = vec![0.0f32; policy.actor.len() + ad];
     let mut grad_critic = vec![0.0f32; policy.critic.len()];
 
@@ -650,65 +760,45 @@ pub fn train(
                         / b as f64)
                         .sqrt();
                 }
-                policy.actor.forward(&mb_obs, b, &mut ac);
-                policy.critic.forward(&mb_obs, b, &mut cc);
-                grad_actor.iter_mut().for_each(|g| *g = 0.0);
-                grad_critic.iter_mut().for_each(|g| *g = 0.0);
-                d_mu.clear();
-                d_mu.resize(b * ad, 0.0);
-                d_v.clear();
-                d_v.resize(b, 0.0);
-                let inv_std: Vec<f32> = policy.log_std.iter().map(|l| (-l).exp()).collect();
-                let grad_log_std_off = policy.actor.len();
-                let (mut pl, mut vl, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-                for (r, &k) in chunk.iter().enumerate() {
-                    let a = &ro.actions[k * ad..(k + 1) * ad];
-                    let mu = &ac.output()[r * ad..(r + 1) * ad];
-                    let logp = gaussian_logp(a, mu, &policy.log_std);
-                    let log_ratio = logp - ro.logp[k];
-                    let ratio = log_ratio.exp();
-                    let av = if p.normalize_advantages {
+                mb_act.clear();
+                mb_old.clear();
+                mb_adv.clear();
+                mb_ret.clear();
+                for &k in chunk {
+                    mb_act.extend_from_slice(&ro.actions[k * ad..(k + 1) * ad]);
+                    mb_old.push(ro.logp[k]);
+                    mb_adv.push(if p.normalize_advantages {
                         ((adv[k] as f64 - a_mean) / (a_std + 1e-8)) as f32
                     } else {
                         adv[k]
-                    };
-                    let unclipped = -av * ratio;
-                    let clipped = -av * ratio.clamp(1.0 - p.clip, 1.0 + p.clip);
-                    pl += unclipped.max(clipped) as f64;
-                    kl += ((ratio - 1.0) - log_ratio) as f64;
-                    if (ratio - 1.0).abs() > p.clip {
-                        cf += 1.0;
-                    }
-                    // d(surrogate)/d(logp): −A·ratio where the unclipped term is the max, else 0.
-                    let d_logp = if unclipped >= clipped {
-                        -av * ratio / b as f32
-                    } else {
-                        0.0
-                    };
-                    if d_logp != 0.0 {
-                        for j in 0..ad {
-                            let z = (a[j] - mu[j]) * inv_std[j];
-                            d_mu[r * ad + j] = d_logp * z * inv_std[j];
-                            grad_actor[grad_log_std_off + j] += d_logp * (z * z - 1.0);
-                        }
-                    }
-                    let v = cc.output()[r];
-                    let err = v - returns[k];
-                    vl += 0.5 * (err as f64) * (err as f64);
-                    d_v[r] = p.vf_coef * err / b as f32;
+                    });
+                    mb_ret.push(returns[k]);
                 }
-                for j in 0..ad {
-                    grad_actor[grad_log_std_off + j] -= p.ent_coef;
-                }
-                let ent: f64 = policy
-                    .log_std
-                    .iter()
-                    .map(|l| (*l + 0.5 * (LOG_2PI + 1.0)) as f64)
-                    .sum();
-                policy
-                    .actor
-                    .backward(&mut ac, b, &d_mu, &mut grad_actor[..grad_log_std_off]);
-                policy.critic.backward(&mut cc, b, &d_v, &mut grad_critic);
+                grad_actor.iter_mut().for_each(|g| *g = 0.0);
+                grad_critic.iter_mut().for_each(|g| *g = 0.0);
+                let batch = Minibatch {
+                    obs: &mb_obs,
+                    actions: &mb_act,
+                    old_logp: &mb_old,
+                    adv: &mb_adv,
+                    returns: &mb_ret,
+                };
+                let st = minibatch_loss(
+                    &policy,
+                    p,
+                    &batch,
+                    &mut scratch,
+                    &mut grad_actor,
+                    &mut grad_critic,
+                );
+                let (pl, vl, kl, cf, ent) = (
+                    st.policy * b as f64,
+                    st.value * b as f64,
+                    st.kl * b as f64,
+                    st.clipfrac * b as f64,
+                    st.entropy,
+                );
+                let grad_log_std_off = policy.actor.len();
                 let norm = grad_actor
                     .iter()
                     .chain(&grad_critic)
@@ -979,6 +1069,82 @@ mod tests {
             ..TrainConfig::default()
         };
         assert_eq!(bad.check().unwrap_err().category(), "config");
+    }
+
+    #[test]
+    fn the_ppo_loss_gradient_matches_finite_differences() {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (od, ad, b) = (3, 2, 24);
+        let policy = Policy {
+            format: POLICY_FORMAT.into(),
+            task: "t".into(),
+            iteration: 0,
+            env_steps: 0,
+            actor: Mlp::new(&[od, 8, 8, ad], 1.0, &mut rng),
+            critic: Mlp::new(&[od, 8, 8, 1], 1.0, &mut rng),
+            log_std: vec![-0.3, 0.2],
+            obs_norm: None,
+            obs_clip: 10.0,
+        };
+        let obs: Vec<f32> = (0..b * od).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let actions: Vec<f32> = (0..b * ad).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let adv: Vec<f32> = (0..b).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let returns: Vec<f32> = (0..b).map(|_| rng.random_range(-2.0..2.0)).collect();
+        // Old log-probabilities near the current ones, some far enough to be clipped.
+        let mut cache = Cache::default();
+        policy.actor.forward(&obs, b, &mut cache);
+        let old_logp: Vec<f32> = (0..b)
+            .map(|r| {
+                let lp = gaussian_logp(
+                    &actions[r * ad..(r + 1) * ad],
+                    &cache.output()[r * ad..(r + 1) * ad],
+                    &policy.log_std,
+                );
+                lp + if r % 4 == 0 { 0.6 } else { 0.05 }
+            })
+            .collect();
+        let p = PpoConfig::default();
+        let mb = Minibatch {
+            obs: &obs,
+            actions: &actions,
+            old_logp: &old_logp,
+            adv: &adv,
+            returns: &returns,
+        };
+        let loss_of = |pol: &Policy| {
+            let mut ga = vec![0.0; pol.actor.len() + ad];
+            let mut gc = vec![0.0; pol.critic.len()];
+            minibatch_loss(pol, &p, &mb, &mut Scratch::default(), &mut ga, &mut gc)
+        };
+        let mut ga = vec![0.0; policy.actor.len() + ad];
+        let mut gc = vec![0.0; policy.critic.len()];
+        let st = minibatch_loss(&policy, &p, &mb, &mut Scratch::default(), &mut ga, &mut gc);
+        assert!(st.clipfrac > 0.0, "some samples must be clipped");
+        let h = 2e-3f32;
+        let mut worst = 0.0f64;
+        for k in 0..ga.len() + gc.len() {
+            let bump = |pol: &mut Policy, d: f32| {
+                if k < pol.actor.len() {
+                    pol.actor.params[k] += d;
+                } else if k < pol.actor.len() + ad {
+                    pol.log_std[k - pol.actor.len()] += d;
+                } else {
+                    pol.critic.params[k - pol.actor.len() - ad] += d;
+                }
+            };
+            let (mut plus, mut minus) = (policy.clone(), policy.clone());
+            bump(&mut plus, h);
+            bump(&mut minus, -h);
+            let fd = (loss_of(&plus).loss - loss_of(&minus).loss) / (2.0 * h as f64);
+            let g = if k < ga.len() {
+                ga[k]
+            } else {
+                gc[k - ga.len()]
+            } as f64;
+            worst = worst.max((fd - g).abs() / (1e-2 + fd.abs()));
+        }
+        assert!(worst < 0.05, "worst relative error {worst}");
     }
 
     #[test]

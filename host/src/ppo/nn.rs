@@ -54,6 +54,43 @@ fn gemm(
     }
 }
 
+/// `tanh` in straight-line f32 arithmetic that the compiler vectorises (libm's `tanhf` is a
+/// call per value and took over half of a PPO minibatch's forward and backward time; see the
+/// `ppo` benchmark, group "tanh").
+///
+/// For |x| ≥ 1/4: `(e − 1)/(e + 1)` with `e = exp(2x)`, and `exp` as `2^n · 2^f` (n the nearest
+/// integer to 2x·log2 e, found with the 1.5·2^23 rounding trick; `2^f`, |f| ≤ 1/2, by its degree-7
+/// Taylor polynomial, error below 1e-8). For |x| < 1/4, where that quotient would cancel, the odd
+/// Taylor series of tanh to x^11 (truncation below 1e-10). Inputs are clamped to ±9, where tanh
+/// is 1 to f32 precision. Relative error stays below 1e-6 (tested against f64).
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    use std::f32::consts::{LN_2, LOG2_E};
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-9.0, 9.0);
+    let y = 2.0 * LOG2_E * x;
+    let shifted = y + ROUND;
+    let n = shifted - ROUND;
+    let k = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f32::from_bits(k.wrapping_add(127) << 23);
+    let t = (y - n) * LN_2;
+    let p = 1.0
+        + t * (1.0
+            + t * (0.5
+                + t * (1.0 / 6.0
+                    + t * (1.0 / 24.0
+                        + t * (1.0 / 120.0 + t * (1.0 / 720.0 + t * (1.0 / 5040.0)))))));
+    let e = scale * p;
+    let far = (e - 1.0) / (e + 1.0);
+    let x2 = x * x;
+    let near = x
+        * (1.0
+            + x2 * (-1.0 / 3.0
+                + x2 * (2.0 / 15.0
+                    + x2 * (-17.0 / 315.0 + x2 * (62.0 / 2835.0 + x2 * (-1382.0 / 155_925.0))))));
+    if x.abs() < 0.25 { near } else { far }
+}
+
 /// A multilayer perceptron: `tanh` on every hidden layer, a linear output layer.
 ///
 /// Parameters live in one flat vector, layer by layer: weights `in × out` row-major, then the
@@ -167,7 +204,7 @@ impl Mlp {
                 out,
             );
             if l + 1 < layers {
-                out.iter_mut().for_each(|v| *v = v.tanh());
+                out.iter_mut().for_each(|v| *v = tanh(*v));
             }
         }
     }
@@ -324,6 +361,91 @@ mod tests {
     }
 
     #[test]
+    fn backward_matches_candle_autodiff() {
+        use candle_core::{Device, Tensor, Var};
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let net = Mlp::new(&[6, 16, 16, 4], 1.0, &mut rng);
+        let batch = 32;
+        let x: Vec<f32> = (0..batch * 6)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let c: Vec<f32> = (0..batch * 4)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let mut cache = Cache::default();
+        net.forward(&x, batch, &mut cache);
+        let ours_out = cache.output().to_vec();
+        let mut grad = vec![0.0; net.len()];
+        net.backward(&mut cache, batch, &c, &mut grad);
+
+        let dev = Device::Cpu;
+        let mut vars = Vec::new();
+        let mut off = 0;
+        for w in net.sizes.windows(2) {
+            let (i, o) = (w[0], w[1]);
+            vars.push(Var::from_slice(&net.params[off..off + i * o], (i, o), &dev).unwrap());
+            vars.push(Var::from_slice(&net.params[off + i * o..off + i * o + o], o, &dev).unwrap());
+            off += i * o + o;
+        }
+        let mut h = Tensor::from_slice(&x, (batch, 6), &dev).unwrap();
+        for l in 0..3 {
+            h = h
+                .matmul(vars[2 * l].as_tensor())
+                .unwrap()
+                .broadcast_add(vars[2 * l + 1].as_tensor())
+                .unwrap();
+            if l < 2 {
+                h = h.tanh().unwrap();
+            }
+        }
+        let theirs_out: Vec<f32> = h.flatten_all().unwrap().to_vec1().unwrap();
+        for (a, b) in ours_out.iter().zip(&theirs_out) {
+            assert!((a - b).abs() < 1e-5, "forward: {a} vs {b}");
+        }
+        let loss = h
+            .mul(&Tensor::from_slice(&c, (batch, 4), &dev).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let grads = loss.backward().unwrap();
+        let theirs: Vec<f32> = vars
+            .iter()
+            .flat_map(|v| {
+                grads
+                    .get(v.as_tensor())
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1::<f32>()
+                    .unwrap()
+            })
+            .collect();
+        assert_eq!(theirs.len(), grad.len());
+        for (k, (a, b)) in grad.iter().zip(&theirs).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+                "parameter {k}: ours {a}, candle {b}"
+            );
+        }
+    }
+
+    #[test]
+    fn fast_tanh_agrees_with_libm() {
+        let mut worst = 0.0f64;
+        for i in -1_000_000..=1_000_000 {
+            let x = i as f32 * 1e-5;
+            let exact = (x as f64).tanh();
+            worst = worst.max((tanh(x) as f64 - exact).abs() / exact.abs().max(1e-30));
+        }
+        assert!(worst < 1e-6, "worst relative error {worst}");
+        assert!(tanh(f32::NAN).is_nan());
+        assert_eq!(tanh(1e-30), 1e-30);
+        assert_eq!(tanh(50.0), 1.0);
+        assert_eq!(tanh(-50.0), -1.0);
+        assert_eq!(tanh(0.0), 0.0);
+    }
+
+    #[test]
     fn backward_accumulates() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let net = Mlp::new(&[2, 4, 1], 1.0, &mut rng);
@@ -349,7 +471,7 @@ mod tests {
         };
         let mut cache = Cache::default();
         net.forward(&[1.0, 1.0], 1, &mut cache);
-        let h = [(1.0f32 + 3.0 + 0.5).tanh(), (2.0f32 + 4.0 - 0.5).tanh()];
+        let h = [tanh(1.0 + 3.0 + 0.5), tanh(2.0 + 4.0 - 0.5)];
         let want = h[0] - h[1] + 0.25;
         assert!((cache.output()[0] - want).abs() < 1e-6);
     }

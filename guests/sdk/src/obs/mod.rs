@@ -3,6 +3,10 @@
 //! Each file is generated from the task's observation spec (`sdkre task show TASK --view`); a test
 //! of the tasks crate fails when a file here no longer matches its task.
 
+// Generated files: formatted by their generator, not by rustfmt.
+#[rustfmt::skip]
 pub mod ball_balance;
+#[rustfmt::skip]
 pub mod cart_pole;
+#[rustfmt::skip]
 pub mod quadcopter;

@@ -35,9 +35,7 @@ impl sdkre_sdk::RewardObs for Obs {
             lin_vel: sdkre_sdk::Vec3::new(r[7], r[8], r[9]),
             ang_vel: sdkre_sdk::Vec3::new(r[10], r[11], r[12]),
             joint_pos: [r[13], r[14], r[15], r[16], r[17], r[18], r[19], r[20]],
-            actions: [
-                r[21], r[22], r[23], r[24], r[25], r[26], r[27], r[28], r[29], r[30], r[31], r[32],
-            ],
+            actions: [r[21], r[22], r[23], r[24], r[25], r[26], r[27], r[28], r[29], r[30], r[31], r[32]],
         }
     }
 }

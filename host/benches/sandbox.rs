@@ -1,0 +1,140 @@
+//! The sandboxed reward call against the same reward built natively (1, 64, 4096 envs), and
+//! candidate compile time, cold (rustc runs) and warm (cache hit).
+#![allow(missing_docs)] // criterion_group! generates undocumented public functions
+
+use std::time::{Duration, Instant};
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use rand::{Rng, SeedableRng};
+use sdkre::compile::{Compiler, Target};
+use sdkre::reward::{RewardFn, RewardOutput};
+use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
+
+fn rows(task: &str, n: usize) -> Vec<f32> {
+    let mut t = sdkre_tasks::make(task, n, 1).unwrap();
+    t.reset(1);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut out = sdkre_tasks::StepResult::default();
+    for _ in 0..20 {
+        let a: Vec<f32> = (0..n * t.spec().act_dim)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        t.step(&a, &mut out).unwrap();
+    }
+    out.rows
+}
+
+fn target(task: &str) -> Target {
+    Target::of(&(sdkre_tasks::entry(task).unwrap().spec)())
+}
+
+fn reward_call(c: &mut Criterion) {
+    let compiler = Compiler::new().expect("compiler");
+    let sandbox = Sandbox::new().unwrap();
+    let unlimited = Sandbox::with_options(SandboxOptions {
+        fuel: false,
+        epoch: false,
+    })
+    .unwrap();
+    for task in sdkre_tasks::names() {
+        let src = sdkre::native::human::source(task).unwrap();
+        let wasm = compiler.compile(src, &target(task)).unwrap().wasm;
+        let plugin = sandbox.load(&wasm, SandboxLimits::default()).unwrap();
+        let free = unlimited.load(&wasm, SandboxLimits::default()).unwrap();
+        let mut g = c.benchmark_group(format!("reward call/{task}"));
+        for n in [1usize, 64, 4096] {
+            let obs = rows(task, n);
+            let mut out = RewardOutput::default();
+            let mut native = sdkre::native::human::native(task).unwrap();
+            g.bench_with_input(BenchmarkId::new("native", n), &n, |b, &n| {
+                b.iter(|| native.compute(&obs, n, &mut out).unwrap())
+            });
+            let mut inst = plugin.instance();
+            g.bench_with_input(BenchmarkId::new("sandboxed", n), &n, |b, &n| {
+                b.iter(|| inst.compute(&obs, n, &mut out).unwrap())
+            });
+            let mut inst = free.instance();
+            g.bench_with_input(
+                BenchmarkId::new("sandboxed, no fuel or epoch", n),
+                &n,
+                |b, &n| b.iter(|| inst.compute(&obs, n, &mut out).unwrap()),
+            );
+        }
+        let obs = rows(task, 1);
+        let mut out = RewardOutput::default();
+        g.bench_function("instantiate + first call (1 env)", |b| {
+            b.iter(|| plugin.instance().compute(&obs, 1, &mut out).unwrap())
+        });
+        g.finish();
+    }
+}
+
+fn compile_time(c: &mut Criterion) {
+    let compiler = Compiler::new().expect("compiler");
+    let t = target("cart-pole");
+    let src = sdkre::native::human::source("cart-pole").unwrap();
+    let mut g = c.benchmark_group("compile/cart-pole human reward");
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    let stamp = std::process::id() as u64 * 1_000_000 + Instant::now().elapsed().as_nanos() as u64;
+    let mut k = 0u64;
+    g.bench_function("cold (rustc)", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                k += 1;
+                // A distinct comment makes a distinct cache key, so rustc runs every time.
+                let unique = format!("{src}\n// bench {stamp} {k} {:?}\n", Instant::now());
+                let start = Instant::now();
+                compiler.compile(&unique, &t).unwrap();
+                total += start.elapsed();
+            }
+            total
+        })
+    });
+    let sandbox = Sandbox::new().unwrap();
+    let cwasm_dir = tempfile::tempdir().unwrap();
+    g.bench_function(
+        "cold: source to loaded plugin (validate + rustc + wasmtime compile)",
+        |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    k += 1;
+                    let unique = format!("{src}\n// bench load {stamp} {k} {:?}\n", Instant::now());
+                    let start = Instant::now();
+                    let c = compiler.compile(&unique, &t).unwrap();
+                    sandbox.load(&c.wasm, SandboxLimits::default()).unwrap();
+                    total += start.elapsed();
+                }
+                total
+            })
+        },
+    );
+    compiler.compile(src, &t).unwrap();
+    g.bench_function("warm: component cache hit", |b| {
+        b.iter(|| compiler.compile(src, &t).unwrap())
+    });
+    let wasm = compiler.compile(src, &t).unwrap().wasm;
+    sandbox
+        .load_cached(&wasm, SandboxLimits::default(), cwasm_dir.path())
+        .unwrap();
+    g.bench_function(
+        "warm: cached source to loaded plugin (component + precompiled artefact)",
+        |b| {
+            b.iter(|| {
+                let c = compiler.compile(src, &t).unwrap();
+                sandbox
+                    .load_cached(&c.wasm, SandboxLimits::default(), cwasm_dir.path())
+                    .unwrap()
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group! {
+    name = sandbox;
+    config = Criterion::default().sample_size(30).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
+    targets = reward_call, compile_time
+}
+criterion_main!(sandbox);
