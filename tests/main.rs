@@ -5,6 +5,7 @@ mod util;
 
 mod cli;
 mod compiler;
+mod embed;
 mod evolve;
 mod llm_server;
 mod sandbox;

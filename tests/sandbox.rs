@@ -200,8 +200,14 @@ fn the_wall_clock_deadline_stops_a_runaway_when_fuel_would_not() {
 }
 
 #[test]
-fn default_fuel_stops_a_runaway_at_4096_envs_quickly() {
-    let p = hostile("infinite_loop", SandboxLimits::default()).unwrap();
+fn default_fuel_stops_a_runaway_at_4096_envs() {
+    // A generous wall clock, so the fuel budget is what stops it however loaded the machine is
+    // (how fast that happens is measured in BENCHMARKS.md, not asserted here).
+    let limits = SandboxLimits {
+        wall_clock_ms: 30_000,
+        ..SandboxLimits::default()
+    };
+    let p = hostile("infinite_loop", limits).unwrap();
     let rows: Vec<f32> = (0..4096 * 5).map(|i| (i % 7) as f32 * 0.01).collect();
     let mut out = RewardOutput::default();
     let e = p.instance().compute(&rows, 4096, &mut out).unwrap_err();

@@ -226,29 +226,32 @@ impl KnowledgeBase {
 
     /// Parses a document; `path` is only for messages.
     pub fn parse(text: &str, path: &Path) -> Result<KnowledgeBase, KbError> {
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| KbError::Malformed {
-                path: path.into(),
-                message: e.to_string(),
-            })?;
-        let version = value
-            .get("version")
-            .and_then(|v| v.as_u64())
-            .ok_or_else(|| KbError::Malformed {
-                path: path.into(),
-                message: "no \"version\" field".into(),
-            })?;
+        // The version is read first, skipping the records, so a newer document is refused
+        // before its records are interpreted by this version's rules.
+        #[derive(Deserialize)]
+        struct Head {
+            version: Option<u64>,
+            #[serde(rename = "records")]
+            _records: Option<serde::de::IgnoredAny>,
+        }
+        let head: Head = serde_json::from_str(text).map_err(|e| KbError::Malformed {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
+        let version = head.version.ok_or_else(|| KbError::Malformed {
+            path: path.into(),
+            message: "no \"version\" field".into(),
+        })?;
         if version > u64::from(KB_VERSION) {
             return Err(KbError::NewerVersion {
                 path: path.into(),
                 found: version as u32,
             });
         }
-        let mut kb: KnowledgeBase =
-            serde_json::from_value(value).map_err(|e| KbError::Malformed {
-                path: path.into(),
-                message: e.to_string(),
-            })?;
+        let mut kb: KnowledgeBase = serde_json::from_str(text).map_err(|e| KbError::Malformed {
+            path: path.into(),
+            message: e.to_string(),
+        })?;
         kb.version = KB_VERSION;
         kb.reindex();
         if kb.index.len() != kb.records.len() {
