@@ -18,11 +18,14 @@ fn expectation(text: &str) -> String {
 
 #[test]
 fn every_hostile_source_is_refused_or_contained() {
-    // A tight timeout so a const-evaluation bomb costs seconds, not a minute.
+    // A tight timeout so a const-evaluation bomb costs seconds, not a minute; build directories
+    // of its own, so other tests compiling at the same time do not show up below.
+    let builds = tempfile::tempdir().unwrap();
     let quick = Compiler::with_cache(
         &cache(),
         CompileOptions {
             timeout_secs: 8,
+            build_dir: Some(builds.path().to_path_buf()),
             ..CompileOptions::default()
         },
     )
@@ -66,7 +69,7 @@ fn every_hostile_source_is_refused_or_contained() {
     }
     assert!(n >= 15, "only {n} hostile sources");
     // No rustc (or linker) outlives its compile, and no build directory is left behind.
-    let tmp = cache().join("tmp");
+    let tmp = builds.path().to_path_buf();
     let leftovers: Vec<_> = std::fs::read_dir(&tmp)
         .map(|d| d.filter_map(|e| e.ok()).collect())
         .unwrap_or_default();

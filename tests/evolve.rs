@@ -120,6 +120,21 @@ fn offline_evolve_runs_to_the_end_and_a_killed_run_resumes_identically() {
         "the resumed run must equal the uninterrupted one"
     );
     assert_eq!(json(&cut.join("summary.json"))["finished"], true);
+    // Resuming takes the run's own settings only.
+    let o = run(&[
+        "evolve",
+        "--resume",
+        cut.to_str().unwrap(),
+        "--iterations",
+        "9",
+    ]);
+    assert_eq!(o.code, 2);
+    assert!(
+        o.stderr
+            .starts_with("error[usage]: --resume takes no other flags"),
+        "{}",
+        o.stderr
+    );
     // A second `evolve` into a run directory is refused, not mixed in.
     let o = run(&[&["evolve"][..], TINY, &["--out", cut.to_str().unwrap()]].concat());
     assert_eq!(o.code, 1);

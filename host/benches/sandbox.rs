@@ -60,8 +60,22 @@ fn reward_call(c: &mut Criterion) {
                 |b, &n| b.iter(|| inst.compute(&obs, n, &mut out).unwrap()),
             );
         }
-        let obs = rows(task, 1);
+        // A reward that reads nothing: what remains is moving the batch in and out of the guest
+        // and the batch loop itself.
+        let noop = "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict! { \"zero\" => 0.0 }) }";
+        let noop = sandbox
+            .load(
+                &compiler.compile(noop, &target(task)).unwrap().wasm,
+                SandboxLimits::default(),
+            )
+            .unwrap();
+        let obs = rows(task, 4096);
         let mut out = RewardOutput::default();
+        let mut inst = noop.instance();
+        g.bench_function("sandboxed no-op reward/4096", |b| {
+            b.iter(|| inst.compute(&obs, 4096, &mut out).unwrap())
+        });
+        let obs = rows(task, 1);
         g.bench_function("instantiate + first call (1 env)", |b| {
             b.iter(|| plugin.instance().compute(&obs, 1, &mut out).unwrap())
         });

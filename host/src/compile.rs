@@ -130,6 +130,8 @@ pub struct CompileOptions {
     pub memory_bytes: u64,
     /// Largest file rustc may write, bytes (caps the component size).
     pub max_output_bytes: u64,
+    /// Where each compile's private build directory is made (default: `CACHE/tmp`).
+    pub build_dir: Option<PathBuf>,
 }
 
 impl Default for CompileOptions {
@@ -138,6 +140,7 @@ impl Default for CompileOptions {
             timeout_secs: 60,
             memory_bytes: 3 << 30,
             max_output_bytes: 32 << 20,
+            build_dir: None,
         }
     }
 }
@@ -284,7 +287,11 @@ impl Compiler {
     /// Writes `files` into a fresh private directory and runs rustc on its `glue.rs`; `source` is
     /// what diagnostics quote lines from.
     fn rustc_in_tmp(&self, files: &[(&str, &str)], source: &str) -> Result<Vec<u8>, CompileError> {
-        let tmp_root = self.cache.join("tmp");
+        let tmp_root = self
+            .options
+            .build_dir
+            .clone()
+            .unwrap_or_else(|| self.cache.join("tmp"));
         std::fs::create_dir_all(&tmp_root)
             .map_err(|e| CompileError::Io(format!("creating {}: {e}", tmp_root.display())))?;
         let tmp = tempfile::Builder::new()

@@ -145,7 +145,31 @@ fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
 /// Runs `sdkre evolve`.
 pub fn run(a: EvolveArgs) -> Outcome {
     let run = match &a.resume {
-        Some(dir) => Run::open(dir).map_err(|e| Failure::work(e.category(), e))?,
+        Some(dir) => {
+            let others = a.iterations.is_some()
+                || a.samples.is_some()
+                || a.k_unit.is_some()
+                || a.proposer.is_some()
+                || a.mode.is_some()
+                || a.no_decouple
+                || !a.drop_score.is_empty()
+                || a.no_kb
+                || a.train_steps.is_some()
+                || a.envs.is_some()
+                || a.jobs.is_some()
+                || a.seed.is_some()
+                || a.kb.is_some()
+                || a.model.is_some()
+                || a.base_url.is_some()
+                || a.out.is_some();
+            if others {
+                return Err(Failure::usage(format!(
+                    "--resume takes no other flags: the run continues with the settings in {}",
+                    dir.join("config.json").display()
+                )));
+            }
+            Run::open(dir).map_err(|e| Failure::work(e.category(), e))?
+        }
         None => {
             let c = config_from(&a)?;
             let out = a.out.clone().unwrap_or_else(|| {
