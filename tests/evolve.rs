@@ -337,6 +337,31 @@ fn an_unreachable_or_broken_endpoint_is_a_clear_llm_error() {
         o.stderr
     );
     assert_eq!(s400.requests().len(), 1, "a 401 is not retried");
+    // The default endpoint without a key fails at once, before any run directory is written.
+    let out = d.path().join("nokey");
+    let o = sdkre()
+        .env_remove("SDKRE_LLM_API_KEY")
+        .env_remove("OPENAI_API_KEY")
+        .env_remove("SDKRE_LLM_BASE_URL")
+        .env_remove("OPENAI_BASE_URL")
+        .args([
+            "evolve",
+            "--task",
+            "cart-pole",
+            "--proposer",
+            "llm",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.starts_with("error[llm]: no API key"), "{stderr}");
+    assert!(
+        !out.exists(),
+        "no run directory for a run that cannot start"
+    );
 }
 
 fn tiny(d: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {

@@ -135,6 +135,8 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
 
 fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
     Ok(match c.proposer {
+        // The human baseline proposes nothing; no endpoint is needed for it.
+        _ if c.mode == Mode::Human => Box::new(Offline::new(c.seed)),
         ProposerKind::Offline => Box::new(Offline::new(c.seed)),
         ProposerKind::Llm => {
             Box::new(sdkre::llm::Llm::new(c.llm.clone()).map_err(|e| Failure::work("llm", e))?)
@@ -144,7 +146,7 @@ fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
 
 /// Runs `sdkre evolve`.
 pub fn run(a: EvolveArgs) -> Outcome {
-    let run = match &a.resume {
+    let (run, mut proposer) = match &a.resume {
         Some(dir) => {
             let others = a.iterations.is_some()
                 || a.samples.is_some()
@@ -168,18 +170,24 @@ pub fn run(a: EvolveArgs) -> Outcome {
                     dir.join("config.json").display()
                 )));
             }
-            Run::open(dir).map_err(|e| Failure::work(e.category(), e))?
+            let run = Run::open(dir).map_err(|e| Failure::work(e.category(), e))?;
+            let proposer = proposer_for(&run.config)?;
+            (run, proposer)
         }
         None => {
             let c = config_from(&a)?;
+            // The proposer first: a run that cannot propose leaves no directory behind.
+            let proposer = proposer_for(&c)?;
             let out = a.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/evolve-{}-{}", c.task, sdkre::kb::now()))
             });
-            Run::create(&out, c).map_err(|e| Failure::work(e.category(), e))?
+            (
+                Run::create(&out, c).map_err(|e| Failure::work(e.category(), e))?,
+                proposer,
+            )
         }
     };
     let c = run.config.clone();
-    let mut proposer = proposer_for(&c)?;
     let who = if c.mode == Mode::Human {
         "none: the task's human reward is trained K times".to_string()
     } else {

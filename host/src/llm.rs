@@ -111,6 +111,12 @@ impl Llm {
             .build()
             .map_err(|e| err(format!("cannot build the HTTP client: {e}")))?;
         let key = cfg.key();
+        if key.is_none() && cfg.base_url.contains("api.openai.com") {
+            return Err(err(format!(
+                "no API key for {}: set {} (or OPENAI_API_KEY), or point SDKRE_LLM_BASE_URL at another endpoint",
+                cfg.base_url, cfg.api_key_env
+            )));
+        }
         Ok(Llm {
             cfg,
             key,
