@@ -315,6 +315,38 @@ fn train_writes_log_config_and_policy_and_play_evaluates_it() {
         std::fs::read(out.join("policy.json")).unwrap(),
         std::fs::read(again.join("policy.json")).unwrap()
     );
+    // An existing run is not overwritten unless asked.
+    let o = run(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--steps",
+        "4096",
+        "--out",
+        p(&out),
+    ]);
+    assert_eq!(o.code, 2);
+    assert!(
+        o.stderr.contains("already holds a training run"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(log_rows(&out).len(), 2, "the old log is intact");
+    ok(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--steps",
+        "4096",
+        "--out",
+        p(&out),
+        "--force",
+    ]);
+    assert_eq!(log_rows(&out).len(), 1);
 }
 
 #[test]

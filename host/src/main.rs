@@ -290,6 +290,9 @@ struct TrainArgs {
     /// Run `human` natively instead of sandboxed.
     #[arg(long)]
     native: bool,
+    /// Replace a training run already in the output directory.
+    #[arg(long)]
+    force: bool,
     /// Print the final report as JSON.
     #[arg(long)]
     json: bool,
@@ -798,6 +801,12 @@ fn train(a: TrainArgs) -> Outcome {
         cfg.threads = v;
     }
     cfg.check().map_err(Failure::usage)?;
+    if a.out.join("log.jsonl").exists() && !a.force {
+        return Err(Failure::usage(format!(
+            "{} already holds a training run; pass --force to replace it, or pick another --out",
+            a.out.display()
+        )));
+    }
     let (opened, _sandbox) = open_reward(&a.reward, &a.task, a.native, SandboxLimits::default())?;
     let mut reward = opened.into_fn();
     let bar = train_bar(cfg.iterations(), &a.task);
