@@ -178,7 +178,7 @@ fn the_wall_clock_deadline_stops_a_runaway_when_fuel_would_not() {
     // And with fuel metering off entirely.
     let no_fuel = Sandbox::with_options(SandboxOptions {
         fuel: false,
-        epoch: true,
+        ..SandboxOptions::default()
     })
     .unwrap();
     let c = compiler()

@@ -34,6 +34,13 @@ fn reward_call(c: &mut Criterion) {
     let unlimited = Sandbox::with_options(SandboxOptions {
         fuel: false,
         epoch: false,
+        ..SandboxOptions::default()
+    })
+    .unwrap();
+    let bare = Sandbox::with_options(SandboxOptions {
+        fuel: false,
+        epoch: false,
+        nan_canonicalization: false,
     })
     .unwrap();
     for task in sdkre_tasks::names() {
@@ -41,6 +48,7 @@ fn reward_call(c: &mut Criterion) {
         let wasm = compiler.compile(src, &target(task)).unwrap().wasm;
         let plugin = sandbox.load(&wasm, SandboxLimits::default()).unwrap();
         let free = unlimited.load(&wasm, SandboxLimits::default()).unwrap();
+        let naked = bare.load(&wasm, SandboxLimits::default()).unwrap();
         let mut g = c.benchmark_group(format!("reward call/{task}"));
         for n in [1usize, 64, 4096] {
             let obs = rows(task, n);
@@ -53,6 +61,12 @@ fn reward_call(c: &mut Criterion) {
             g.bench_with_input(BenchmarkId::new("sandboxed", n), &n, |b, &n| {
                 b.iter(|| inst.compute(&obs, n, &mut out).unwrap())
             });
+            let mut inst = naked.instance();
+            g.bench_with_input(
+                BenchmarkId::new("sandboxed, no fuel, epoch or NaN canonicalisation", n),
+                &n,
+                |b, &n| b.iter(|| inst.compute(&obs, n, &mut out).unwrap()),
+            );
             let mut inst = free.instance();
             g.bench_with_input(
                 BenchmarkId::new("sandboxed, no fuel or epoch", n),

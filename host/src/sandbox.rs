@@ -106,6 +106,9 @@ pub struct SandboxOptions {
     pub fuel: bool,
     /// Interrupt calls at the wall-clock deadline.
     pub epoch: bool,
+    /// Canonicalise NaNs produced by float operations, so no computation can observe
+    /// platform-dependent NaN bits. Off only for benchmarks (to measure its cost).
+    pub nan_canonicalization: bool,
 }
 
 impl Default for SandboxOptions {
@@ -113,6 +116,7 @@ impl Default for SandboxOptions {
         SandboxOptions {
             fuel: true,
             epoch: true,
+            nan_canonicalization: true,
         }
     }
 }
@@ -163,7 +167,7 @@ impl Sandbox {
         let mut cfg = Config::new();
         cfg.consume_fuel(options.fuel)
             .epoch_interruption(options.epoch)
-            .cranelift_nan_canonicalization(true)
+            .cranelift_nan_canonicalization(options.nan_canonicalization)
             .wasm_relaxed_simd(false)
             .max_wasm_stack(512 << 10);
         let engine = Engine::new(&cfg).map_err(|e| RewardError::load(format!("engine: {e}")))?;
@@ -210,8 +214,10 @@ impl Sandbox {
     /// precompiled artefacts.
     pub fn fingerprint(&self) -> String {
         format!(
-            "wasmtime-48.0.11;fuel={};epoch={};nan-canon;no-relaxed-simd;stack=512k",
-            self.inner.options.fuel, self.inner.options.epoch
+            "wasmtime-48.0.11;fuel={};epoch={};nan-canon={};no-relaxed-simd;stack=512k",
+            self.inner.options.fuel,
+            self.inner.options.epoch,
+            self.inner.options.nan_canonicalization
         )
     }
 
