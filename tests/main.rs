@@ -9,3 +9,4 @@ mod embed;
 mod evolve;
 mod llm_server;
 mod sandbox;
+mod units;

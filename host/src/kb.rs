@@ -431,6 +431,16 @@ impl KnowledgeBase {
         (added, merged)
     }
 
+    /// A knowledge base of these records (the last of equal hashes wins).
+    pub fn from_records(records: Vec<Record>) -> KnowledgeBase {
+        let mut kb = KnowledgeBase {
+            records,
+            ..KnowledgeBase::default()
+        };
+        kb.reindex();
+        kb
+    }
+
     /// A copy holding only one task's records (or all of them).
     pub fn subset(&self, task: Option<&str>) -> KnowledgeBase {
         let mut kb = KnowledgeBase {

@@ -58,4 +58,5 @@ pub mod scan;
 pub mod score;
 pub mod source;
 pub mod toolchain;
+pub mod units;
 pub mod validate;

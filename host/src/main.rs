@@ -116,6 +116,18 @@ enum Command {
     },
     /// Run the SD-KRE loop: propose, decouple, compile, train, score, remember, repeat.
     Evolve(evolve_cli::EvolveArgs),
+    /// Compose a reward from unit plugins (`kb export-unit`), usable wherever a reward is.
+    Compose {
+        /// Task.
+        #[arg(long)]
+        task: String,
+        /// A unit component, optionally with a weight: `u.wasm` or `u.wasm=0.5` (repeatable).
+        #[arg(long = "unit", required = true)]
+        units: Vec<String>,
+        /// Where to write the composition (TOML); printed when left out.
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -248,6 +260,25 @@ enum KbCmd {
         #[arg(long)]
         task: Option<String>,
     },
+    /// Compile a record into a shareable `unit` component with a manifest beside it.
+    ExportUnit {
+        /// Hash prefix or unit name.
+        id: String,
+        /// The knowledge base file.
+        #[arg(long)]
+        kb: PathBuf,
+        /// The component to write (its manifest goes beside it as .json).
+        #[arg(short, long)]
+        out: PathBuf,
+    },
+    /// Add a shared unit (its manifest's record) to a knowledge base.
+    ImportUnit {
+        /// The unit component (its manifest beside it).
+        file: PathBuf,
+        /// The knowledge base file.
+        #[arg(long)]
+        kb: PathBuf,
+    },
     /// Merge another knowledge base file into this one.
     Import {
         /// The file to merge in.
@@ -354,6 +385,7 @@ fn run(command: Command) -> Outcome {
             json,
         } => play(&dir, episodes, seed, json),
         Command::Evolve(a) => evolve_cli::run(a),
+        Command::Compose { task, units, out } => compose(&task, &units, out.as_deref()),
     }
 }
 
@@ -740,6 +772,48 @@ fn kb_cmd(k: KbCmd) -> Outcome {
             println!("exported {} record(s) to {}", copy.len(), out.display());
             Ok(())
         }
+        KbCmd::ExportUnit { id, kb, out } => {
+            let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
+            let r = base
+                .get(&id)
+                .or_else(|| base.records.iter().find(|r| r.name == id))
+                .ok_or_else(|| {
+                    Failure::work("kb", format!("no record `{id}` in {}", kb.display()))
+                })?;
+            let c = compiler().map_err(|e| Failure::work(e.category(), e))?;
+            let m =
+                sdkre::units::export(r, &c, &out).map_err(|e| Failure::work(e.category(), e))?;
+            println!(
+                "exported unit `{}` ({} on {}, S {:.3}) to {} with manifest {}",
+                m.name,
+                &m.content_hash[..12],
+                m.task,
+                m.scores.score,
+                out.display(),
+                sdkre::units::manifest_path(&out).display()
+            );
+            Ok(())
+        }
+        KbCmd::ImportUnit { file, kb } => {
+            let (m, _) =
+                sdkre::units::read_manifest(&file).map_err(|e| Failure::work(e.category(), e))?;
+            let other = KnowledgeBase::from_records(vec![sdkre::units::record_of(&m)]);
+            let (added, merged) = kb::update(&kb, |b| b.merge(&other)).map_err(kb_err)?;
+            let how = if added == 1 {
+                "added as a new record"
+            } else if merged == 1 {
+                "merged into the existing record"
+            } else {
+                "already present"
+            };
+            println!(
+                "unit `{}` for {}: {how} in {}",
+                m.name,
+                m.task,
+                kb.display()
+            );
+            Ok(())
+        }
         KbCmd::Import { file, kb, json } => {
             let other = KnowledgeBase::load(&file).map_err(kb_err)?;
             let (added, merged) = kb::update(&kb, |b| b.merge(&other)).map_err(kb_err)?;
@@ -890,5 +964,48 @@ fn play(dir: &Path, episodes: usize, seed: u64, json: bool) -> Outcome {
         );
     }
     let _ = std::io::stdout().flush();
+    Ok(())
+}
+
+fn compose(task: &str, units: &[String], out: Option<&Path>) -> Outcome {
+    spec_of(task)?;
+    let mut parts = Vec::new();
+    for u in units {
+        let (path, weight) = match u.rsplit_once('=') {
+            Some((p, w)) => (
+                p,
+                w.parse::<f32>().map_err(|_| {
+                    Failure::usage(format!("--unit {u}: the weight after `=` must be a number"))
+                })?,
+            ),
+            None => (u.as_str(), 1.0),
+        };
+        let path = std::fs::canonicalize(path)
+            .map_err(|e| Failure::work("input", format!("cannot read {path}: {e}")))?;
+        parts.push(sdkre::units::ComposedUnit { path, weight });
+    }
+    let c = sdkre::units::Composition {
+        task: task.to_string(),
+        unit: parts,
+    };
+    let sandbox = Sandbox::new().map_err(|e| Failure::work(e.category(), e))?;
+    let composed =
+        sdkre::units::Composed::open(&c, Path::new("."), &sandbox, SandboxLimits::default())
+            .map_err(|e| Failure::work(e.category(), e))?;
+    let text = toml::to_string(&c).expect("composition serialises");
+    match out {
+        Some(p) => {
+            sdkre::atomic::write(p, text.as_bytes())
+                .map_err(|e| Failure::work("io", format!("cannot write {}: {e}", p.display())))?;
+            use sdkre::reward::RewardFn;
+            println!(
+                "composed {} unit(s) for {task}: {}; use it as `--reward {}`",
+                c.unit.len(),
+                composed.units().join(", "),
+                p.display()
+            );
+        }
+        None => print!("{text}"),
+    }
     Ok(())
 }

@@ -39,6 +39,8 @@ pub enum Opened {
     Plugin(RewardPlugin),
     /// A native build (trusted code only).
     Native(Box<dyn RewardFn + Send>),
+    /// A composition of unit plugins.
+    Composed(crate::units::Composed),
 }
 
 impl Opened {
@@ -47,6 +49,7 @@ impl Opened {
         match self {
             Opened::Plugin(p) => p.info().units.clone(),
             Opened::Native(n) => n.units().to_vec(),
+            Opened::Composed(c) => c.units().to_vec(),
         }
     }
 
@@ -55,11 +58,13 @@ impl Opened {
         match self {
             Opened::Plugin(p) => Box::new(p.instance()),
             Opened::Native(n) => n,
+            Opened::Composed(c) => Box::new(c),
         }
     }
 }
 
-/// Opens `what` for `task`: `human`, a `.wasm` component, or anything else as reward source text.
+/// Opens `what` for `task`: `human`, a `.wasm` component, a `.toml` composition of unit plugins,
+/// or anything else as reward source text.
 /// `native` runs `human` without the sandbox.
 pub fn open(
     what: &str,
@@ -81,6 +86,24 @@ pub fn open(
         return Ok(Opened::Native(n));
     }
     let target = Target::of(&spec);
+    if what.ends_with(".toml") {
+        let c = crate::units::Composed::open_file(Path::new(what), sandbox, limits).map_err(
+            |e| match e {
+                crate::units::UnitError::Compile(c) => OpenError::Compile(c),
+                crate::units::UnitError::Reward(r) => OpenError::Reward(r),
+                crate::units::UnitError::Io(m) => OpenError::Input(m),
+            },
+        )?;
+        if c.task() != task {
+            return Err(OpenError::Reward(RewardError::Load {
+                message: format!(
+                    "{what} composes units for task `{}`, not `{task}`",
+                    c.task()
+                ),
+            }));
+        }
+        return Ok(Opened::Composed(c));
+    }
     let wasm = if what == "human" {
         let src = crate::native::human::source(task)
             .ok_or_else(|| OpenError::Input(format!("no human reward for `{task}`")))?;

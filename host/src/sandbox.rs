@@ -30,6 +30,56 @@ mod bindings {
 }
 use bindings::sdkre::reward::types::{RewardBatch, RewardInfo};
 
+mod unit_bindings {
+    wasmtime::component::bindgen!({ path: "../wit", world: "unit" });
+}
+
+/// A world of `wit/reward.wit` that a component may export: how to link and instantiate it.
+trait World: Sized + 'static {
+    type Pre: Clone + Send + Sync + 'static;
+    const NAME: &'static str;
+    fn pre(pre: wasmtime::component::InstancePre<HostState>) -> wasmtime::Result<Self::Pre>;
+    fn instantiate(pre: &Self::Pre, store: &mut Store<HostState>) -> wasmtime::Result<Self>;
+}
+
+impl World for bindings::Reward {
+    type Pre = bindings::RewardPre<HostState>;
+    const NAME: &'static str = "reward";
+    fn pre(pre: wasmtime::component::InstancePre<HostState>) -> wasmtime::Result<Self::Pre> {
+        bindings::RewardPre::new(pre)
+    }
+    fn instantiate(pre: &Self::Pre, store: &mut Store<HostState>) -> wasmtime::Result<Self> {
+        pre.instantiate(store)
+    }
+}
+
+impl World for unit_bindings::Unit {
+    type Pre = unit_bindings::UnitPre<HostState>;
+    const NAME: &'static str = "unit";
+    fn pre(pre: wasmtime::component::InstancePre<HostState>) -> wasmtime::Result<Self::Pre> {
+        unit_bindings::UnitPre::new(pre)
+    }
+    fn instantiate(pre: &Self::Pre, store: &mut Store<HostState>) -> wasmtime::Result<Self> {
+        pre.instantiate(store)
+    }
+}
+
+/// Links a component against the sandbox's linker as world `W`.
+fn link<W: World>(sandbox: &Sandbox, component: &Component) -> Result<W::Pre, RewardError> {
+    check_imports(&sandbox.inner.engine, component)?;
+    let pre = sandbox
+        .inner
+        .linker
+        .instantiate_pre(component)
+        .map_err(|e| RewardError::load(format!("cannot link the component: {e:#}")))?;
+    W::pre(pre).map_err(|e| {
+        RewardError::load(format!(
+            "the component does not export the `{}` world of wit/reward.wit: {e:#}",
+            W::NAME
+        ))
+    })
+}
+
 /// The WIT contract version this host speaks (`reward-info.abi-version`).
 pub const ABI_VERSION: u32 = 1;
 
@@ -320,17 +370,7 @@ impl RewardPlugin {
         component: Component,
         limits: SandboxLimits,
     ) -> Result<RewardPlugin, RewardError> {
-        check_imports(&sandbox.inner.engine, &component)?;
-        let pre = sandbox
-            .inner
-            .linker
-            .instantiate_pre(&component)
-            .map_err(|e| RewardError::load(format!("cannot link the component: {e:#}")))?;
-        let pre = bindings::RewardPre::new(pre).map_err(|e| {
-            RewardError::load(format!(
-                "the component does not export the `reward` world of wit/reward.wit: {e:#}"
-            ))
-        })?;
+        let pre = link::<bindings::Reward>(&sandbox, &component)?;
         let mut plugin = RewardPlugin {
             sandbox,
             pre,
@@ -414,51 +454,59 @@ impl RewardPlugin {
     }
 
     fn instantiate(&self) -> Result<Live, RewardError> {
-        let stderr = MemoryOutputPipe::new(self.limits.stderr_bytes.max(256));
-        let wasi = WasiCtxBuilder::new().stderr(stderr.clone()).build();
-        let limits = Limits {
-            inner: StoreLimitsBuilder::new()
-                .memory_size(self.limits.max_memory_bytes)
-                .table_elements(self.limits.max_table_elements)
-                .instances(4)
-                .memories(2)
-                .tables(4)
-                .build(),
-            hit: false,
-        };
-        let mut store = Store::new(
-            &self.sandbox.inner.engine,
-            HostState {
-                wasi,
-                table: ResourceTable::new(),
-                limits,
-            },
-        );
-        store.limiter(|s| &mut s.limits);
-        prepare_call(
-            &mut store,
-            self.limits.fuel_per_call,
-            &self.limits,
-            self.sandbox.inner.options,
-        )?;
-        let world = match self.pre.instantiate(&mut store) {
-            Ok(w) => w,
-            Err(e) => {
-                if store.data().limits.hit {
-                    return Err(RewardError::Memory {
-                        limit_bytes: self.limits.max_memory_bytes,
-                        detail: "at instantiation".into(),
-                    });
-                }
-                return Err(RewardError::load(format!("instantiation failed: {e:#}")));
-            }
-        };
-        Ok(Live {
-            store,
-            world,
-            stderr,
-        })
+        instantiate::<bindings::Reward>(&self.sandbox, &self.pre, &self.limits)
     }
+}
+
+fn instantiate<W: World>(
+    sandbox: &Sandbox,
+    pre: &W::Pre,
+    limits_cfg: &SandboxLimits,
+) -> Result<Live<W>, RewardError> {
+    let stderr = MemoryOutputPipe::new(limits_cfg.stderr_bytes.max(256));
+    let wasi = WasiCtxBuilder::new().stderr(stderr.clone()).build();
+    let limits = Limits {
+        inner: StoreLimitsBuilder::new()
+            .memory_size(limits_cfg.max_memory_bytes)
+            .table_elements(limits_cfg.max_table_elements)
+            .instances(4)
+            .memories(2)
+            .tables(4)
+            .build(),
+        hit: false,
+    };
+    let mut store = Store::new(
+        &sandbox.inner.engine,
+        HostState {
+            wasi,
+            table: ResourceTable::new(),
+            limits,
+        },
+    );
+    store.limiter(|s| &mut s.limits);
+    prepare_call(
+        &mut store,
+        limits_cfg.fuel_per_call,
+        limits_cfg,
+        sandbox.inner.options,
+    )?;
+    let world = match W::instantiate(pre, &mut store) {
+        Ok(w) => w,
+        Err(e) => {
+            if store.data().limits.hit {
+                return Err(RewardError::Memory {
+                    limit_bytes: limits_cfg.max_memory_bytes,
+                    detail: "at instantiation".into(),
+                });
+            }
+            return Err(RewardError::load(format!("instantiation failed: {e:#}")));
+        }
+    };
+    Ok(Live {
+        store,
+        world,
+        stderr,
+    })
 }
 
 fn short(hash: &str) -> &str {
@@ -566,9 +614,9 @@ impl ResourceLimiter for Limits {
     }
 }
 
-struct Live {
+struct Live<W = bindings::Reward> {
     store: Store<HostState>,
-    world: bindings::Reward,
+    world: W,
     stderr: MemoryOutputPipe,
 }
 
@@ -591,9 +639,9 @@ fn prepare_call(
 }
 
 /// Turns a failed call into its category.
-fn classify(
+fn classify<W>(
     e: wasmtime::Error,
-    live: &Live,
+    live: &Live<W>,
     limits: &SandboxLimits,
     n_envs: usize,
     budget: u64,
@@ -732,6 +780,196 @@ impl RewardFn for RewardInstance {
         out.n_envs = n_envs;
         out.total = batch.total;
         out.units = batch.units;
+        Ok(())
+    }
+}
+
+/// What a loaded unit component says about itself.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct UnitPluginInfo {
+    /// The unit's name.
+    pub name: String,
+    /// Task identifier.
+    pub task: String,
+    /// Observation layout hash the component was built against.
+    pub layout_hash: String,
+    /// Values per environment row.
+    pub row_width: usize,
+}
+
+/// A compiled and checked `unit` component (one Reward Structural Unit); share it freely.
+#[derive(Clone)]
+pub struct UnitPlugin {
+    sandbox: Sandbox,
+    pre: unit_bindings::UnitPre<HostState>,
+    info: Arc<UnitPluginInfo>,
+    limits: SandboxLimits,
+}
+
+impl std::fmt::Debug for UnitPlugin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("UnitPlugin")
+            .field("info", &self.info)
+            .field("limits", &self.limits)
+            .finish()
+    }
+}
+
+impl Sandbox {
+    /// Compiles and checks a `unit` component.
+    pub fn load_unit(
+        &self,
+        bytes: &[u8],
+        limits: SandboxLimits,
+    ) -> Result<UnitPlugin, RewardError> {
+        let component = self.compile(bytes)?;
+        let pre = link::<unit_bindings::Unit>(self, &component)?;
+        let mut live = instantiate::<unit_bindings::Unit>(self, &pre, &limits)?;
+        let fuel = limits.fuel_per_call;
+        prepare_call(&mut live.store, fuel, &limits, self.inner.options)?;
+        let raw = live.world.call_info(&mut live.store).map_err(|e| {
+            RewardError::load(format!(
+                "`info` failed: {}",
+                classify(e, &live, &limits, 0, fuel)
+            ))
+        })?;
+        if raw.abi_version != ABI_VERSION {
+            return Err(RewardError::load(format!(
+                "the component speaks reward ABI version {}, this host speaks {ABI_VERSION}",
+                raw.abi_version
+            )));
+        }
+        let ok = !raw.name.is_empty()
+            && raw.name.len() <= 64
+            && raw
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !ok || raw.row_width == 0 {
+            return Err(RewardError::load(format!(
+                "the unit reports an invalid name {:?} or row width {}",
+                raw.name, raw.row_width
+            )));
+        }
+        let info = UnitPluginInfo {
+            name: raw.name,
+            task: raw.task,
+            layout_hash: raw.layout_hash,
+            row_width: raw.row_width as usize,
+        };
+        Ok(UnitPlugin {
+            sandbox: self.clone(),
+            pre,
+            info: Arc::new(info),
+            limits,
+        })
+    }
+}
+
+impl UnitPlugin {
+    /// What the component reported at load.
+    pub fn info(&self) -> &UnitPluginInfo {
+        &self.info
+    }
+
+    /// Refuses the unit unless it was built for `task` with layout `layout_hash`.
+    pub fn check_layout(
+        &self,
+        task: &str,
+        layout_hash: &str,
+        row_width: usize,
+    ) -> Result<(), RewardError> {
+        let i = &self.info;
+        if i.task != task {
+            return Err(RewardError::load(format!(
+                "the unit `{}` was built for task `{}`, not `{task}`",
+                i.name, i.task
+            )));
+        }
+        if i.layout_hash != layout_hash || i.row_width != row_width {
+            return Err(RewardError::load(format!(
+                "the unit `{}` was built for another observation layout of `{task}` (layout {}, this task has {}): rebuild it",
+                i.name,
+                short(&i.layout_hash),
+                short(layout_hash)
+            )));
+        }
+        Ok(())
+    }
+
+    /// A new instance with its own store, for one worker.
+    pub fn instance(&self) -> UnitInstance {
+        UnitInstance {
+            plugin: self.clone(),
+            live: None,
+        }
+    }
+}
+
+/// One store running a unit plugin; a trapped store is replaced on the next call.
+pub struct UnitInstance {
+    plugin: UnitPlugin,
+    live: Option<Live<unit_bindings::Unit>>,
+}
+
+impl UnitInstance {
+    /// The plugin this instance runs.
+    pub fn plugin(&self) -> &UnitPlugin {
+        &self.plugin
+    }
+
+    /// The unit's value for each of `n_envs` rows of `obs`, into `out`.
+    pub fn compute(
+        &mut self,
+        obs: &[f32],
+        n_envs: usize,
+        out: &mut Vec<f32>,
+    ) -> Result<(), RewardError> {
+        let width = self.plugin.info.row_width;
+        if obs.len() != n_envs * width {
+            return Err(RewardError::Shape {
+                message: format!(
+                    "observation batch has {} values, expected {n_envs} envs x {width}",
+                    obs.len()
+                ),
+            });
+        }
+        let n = u32::try_from(n_envs).map_err(|_| RewardError::Shape {
+            message: format!("{n_envs} envs is too many"),
+        })?;
+        let mut live = match self.live.take() {
+            Some(l) => l,
+            None => instantiate::<unit_bindings::Unit>(
+                &self.plugin.sandbox,
+                &self.plugin.pre,
+                &self.plugin.limits,
+            )?,
+        };
+        let budget = self.plugin.limits.fuel_for(n_envs);
+        prepare_call(
+            &mut live.store,
+            budget,
+            &self.plugin.limits,
+            self.plugin.sandbox.inner.options,
+        )?;
+        let values = match live.world.call_compute(&mut live.store, obs, n) {
+            Ok(Ok(v)) => v,
+            Ok(Err(message)) => {
+                self.live = Some(live);
+                return Err(RewardError::Shape {
+                    message: format!("the unit refused the batch: {message}"),
+                });
+            }
+            Err(e) => return Err(classify(e, &live, &self.plugin.limits, n_envs, budget)),
+        };
+        self.live = Some(live);
+        check_output(
+            std::slice::from_ref(&self.plugin.info.name),
+            n_envs,
+            &values,
+            &values,
+        )?;
+        *out = values;
         Ok(())
     }
 }

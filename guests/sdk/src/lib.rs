@@ -43,7 +43,10 @@ pub use dict::{MAX_UNITS, RewDict};
 pub use math::{Quat, Vec3};
 
 #[cfg(target_arch = "wasm32")]
-pub use export::{ABI_VERSION, RewardBatch, RewardGuest, RewardInfo, reward_bindings};
+pub use export::{
+    ABI_VERSION, RewardBatch, RewardGuest, RewardInfo, UnitGuest, UnitInfo, reward_bindings,
+    unit_bindings,
+};
 
 /// Everything a reward source sees without a `use`.
 pub mod prelude {
