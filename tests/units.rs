@@ -170,6 +170,54 @@ fn exported_units_compose_into_their_weighted_sum_and_travel_between_kbs() {
             .contains("cart_vel_penalty")
     );
 
+    // The composition as the human-mode baseline of the loop.
+    let ev = d.path().join("evolve");
+    ok(&[
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--mode",
+        "human",
+        "--reward",
+        s(&toml),
+        "--samples",
+        "2",
+        "--train-steps",
+        "4096",
+        "--envs",
+        "32",
+        "--out",
+        s(&ev),
+    ]);
+    let r: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(ev.join("iter_01/cand_01/result.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(r["fitness"].as_f64().is_some(), "{r}");
+    assert!(
+        r["units"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|u| u["name"] == "upright"),
+        "{r}"
+    );
+    assert!(
+        std::fs::read_to_string(ev.join("iter_01/cand_00/reply.md"))
+            .unwrap()
+            .contains("c.toml")
+    );
+    let o = run(&[
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--reward",
+        s(&toml),
+        "--out",
+        s(&d.path().join("x")),
+    ]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+
     // Import into another knowledge base: the same record, hash and origin.
     let other = d.path().join("other.json");
     ok(&["kb", "import-unit", s(&a), "--kb", s(&other)]);

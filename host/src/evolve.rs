@@ -94,6 +94,9 @@ pub struct EvolveConfig {
     pub limits: SandboxLimits,
     /// A knowledge base file whose records the run starts from (read only).
     pub kb_seed: Option<PathBuf>,
+    /// In human mode, the reward trained instead of the task's human reward: a source (`.rs`), a
+    /// component (`.wasm`) or a composition of unit plugins (`.toml`).
+    pub baseline: Option<PathBuf>,
 }
 
 impl Default for EvolveConfig {
@@ -115,6 +118,7 @@ impl Default for EvolveConfig {
             score: ScoreConfig::default(),
             limits: SandboxLimits::default(),
             kb_seed: None,
+            baseline: None,
         }
     }
 }
@@ -504,16 +508,30 @@ impl Run {
             }
             if !missing.is_empty() {
                 let proposals: Vec<Result<Proposal, ProposeError>> = if cfg.mode == Mode::Human {
-                    let src = crate::native::human::source(&cfg.task).ok_or_else(|| {
-                        EvolveError::Config(format!("no human reward for {}", cfg.task))
-                    })?;
+                    let reply = match &cfg.baseline {
+                        Some(p) if p.extension().is_some_and(|e| e == "rs") => {
+                            let src = std::fs::read_to_string(p).map_err(|e| io(e, p))?;
+                            format!(
+                                "The baseline reward {}.\n\n```rust\n{src}```\n",
+                                p.display()
+                            )
+                        }
+                        Some(p) => format!(
+                            "The baseline reward {} (a component or composition; no source).\n",
+                            p.display()
+                        ),
+                        None => {
+                            let src = crate::native::human::source(&cfg.task).ok_or_else(|| {
+                                EvolveError::Config(format!("no human reward for {}", cfg.task))
+                            })?;
+                            format!("The task's human-designed reward.\n\n```rust\n{src}```\n")
+                        }
+                    };
                     missing
                         .iter()
                         .map(|_| {
                             Ok(Proposal {
-                                reply: format!(
-                                    "The task's human-designed reward.\n\n```rust\n{src}```\n"
-                                ),
+                                reply: reply.clone(),
                                 usage: None,
                             })
                         })
@@ -607,7 +625,7 @@ impl Run {
             }
             kb.mark_used(&prompt.used);
             for r in &results {
-                for u in &r.units {
+                for u in r.units.iter().filter(|u| !u.snippet.is_empty()) {
                     let origin = Origin {
                         run: cfg.run_id.clone(),
                         iteration: i,
@@ -641,9 +659,10 @@ impl Run {
                 kb.len(),
             );
             update_best(&mut best, i, &results);
-            if let Some((_, bi, bj)) = best {
-                let src = std::fs::read(cand_dir(&self.dir, bi, bj).join("reward.rs"))
-                    .map_err(|e| io(e, &self.dir))?;
+            // A baseline component or composition has no source to copy; the summary names it.
+            if let Some((_, bi, bj)) = best
+                && let Ok(src) = std::fs::read(cand_dir(&self.dir, bi, bj).join("reward.rs"))
+            {
                 crate::atomic::write(&self.dir.join("best_reward.rs"), &src)
                     .map_err(|e| io(e, &self.dir))?;
             }
@@ -678,7 +697,14 @@ impl Run {
             iterations_done: records.len() as u32,
             iterations: self.config.iterations,
             best_tps: best.map(|b| b.0),
-            best_reward: best.map(|_| self.dir.join("best_reward.rs")),
+            best_reward: best.and_then(|_| {
+                let copied = self.dir.join("best_reward.rs");
+                if copied.exists() {
+                    Some(copied)
+                } else {
+                    self.config.baseline.clone()
+                }
+            }),
             best_at: best.map(|b| (b.1, b.2)),
             per_iteration: records.to_vec(),
             times,
@@ -827,32 +853,59 @@ impl Run {
                 return Ok(res);
             }
         };
-        let code = match crate::source::extract_code(&reply) {
-            Ok(c) => c,
-            Err(e) => return fail(res, "extract", "extract", e.to_string()),
+        // The human baseline may be given as a component or a composition of unit plugins.
+        let baseline = match (&cfg.mode, &cfg.baseline) {
+            (Mode::Human, Some(p)) if p.extension().is_none_or(|e| e != "rs") => Some(p.clone()),
+            _ => None,
         };
-        crate::atomic::write(&cdir.join("reward.rs"), code.as_bytes()).map_err(|e| io(e, &cdir))?;
-        let t = Instant::now();
-        let decoupled = if cfg.decouple {
-            crate::decouple::decouple_source(&code).ok()
+        let (code, decoupled, mut reward): (
+            String,
+            Option<crate::decouple::Decoupled>,
+            Box<dyn RewardFn + Send>,
+        ) = if let Some(path) = &baseline {
+            let t = Instant::now();
+            let opened = crate::rewards::open(
+                &path.to_string_lossy(),
+                &cfg.task,
+                false,
+                sandbox,
+                || Ok(compiler.clone()),
+                cfg.limits.clone(),
+            );
+            res.times.compile = t.elapsed().as_secs_f64();
+            match opened {
+                Ok(o) => (String::new(), None, o.into_fn()),
+                Err(e) => return fail(res, "load", e.category(), e.to_string()),
+            }
         } else {
-            None
+            let code = match crate::source::extract_code(&reply) {
+                Ok(c) => c,
+                Err(e) => return fail(res, "extract", "extract", e.to_string()),
+            };
+            crate::atomic::write(&cdir.join("reward.rs"), code.as_bytes())
+                .map_err(|e| io(e, &cdir))?;
+            let t = Instant::now();
+            let decoupled = if cfg.decouple {
+                crate::decouple::decouple_source(&code).ok()
+            } else {
+                None
+            };
+            res.times.decouple = t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let compiled = compiler.compile(&code, target);
+            res.times.compile = t.elapsed().as_secs_f64();
+            let compiled = match compiled {
+                Ok(c) => c,
+                Err(e) => return fail(res, "compile", e.category(), e.to_string()),
+            };
+            crate::atomic::write(&cdir.join("reward.wasm"), &compiled.wasm)
+                .map_err(|e| io(e, &cdir))?;
+            let plugin = match sandbox.load(&compiled.wasm, cfg.limits.clone()) {
+                Ok(p) => p,
+                Err(e) => return fail(res, "load", e.category(), e.to_string()),
+            };
+            (code, decoupled, Box::new(plugin.instance()))
         };
-        res.times.decouple = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let compiled = compiler.compile(&code, target);
-        res.times.compile = t.elapsed().as_secs_f64();
-        let compiled = match compiled {
-            Ok(c) => c,
-            Err(e) => return fail(res, "compile", e.category(), e.to_string()),
-        };
-        crate::atomic::write(&cdir.join("reward.wasm"), &compiled.wasm)
-            .map_err(|e| io(e, &cdir))?;
-        let plugin = match sandbox.load(&compiled.wasm, cfg.limits.clone()) {
-            Ok(p) => p,
-            Err(e) => return fail(res, "load", e.category(), e.to_string()),
-        };
-        let mut instance = plugin.instance();
         let t = Instant::now();
         let mut train_cfg = cfg.train.clone();
         train_cfg.task = cfg.task.clone();
@@ -867,7 +920,7 @@ impl Run {
         let files = RunFiles { dir: cdir.clone() };
         let trained = crate::ppo::train(
             &train_cfg,
-            &mut instance as &mut dyn RewardFn,
+            reward.as_mut(),
             "reward.wasm",
             Some(&files),
             &mut |row| {
@@ -910,6 +963,17 @@ impl Run {
                         score: *s,
                     });
                 }
+            }
+        } else if baseline.is_some() {
+            // A baseline component or composition: its units are scored, but without source
+            // they do not go into the knowledge base.
+            for (name, sc) in crate::score::score_log(&rows, &cfg.score) {
+                res.units.push(ScoredUnit {
+                    name,
+                    expr: String::new(),
+                    snippet: String::new(),
+                    score: sc,
+                });
             }
         } else if !cfg.decouple {
             // The ablation without decoupling: the whole reward is one unit, its series the total.

@@ -56,6 +56,10 @@ pub struct EvolveArgs {
     /// Seed of the proposer and of training.
     #[arg(long)]
     seed: Option<u64>,
+    /// With `--mode human`: train this reward instead of the task's human reward (a source, a
+    /// component, or a composition from `sdkre compose`).
+    #[arg(long)]
+    reward: Option<PathBuf>,
     /// Start from the records of this knowledge base file (it is read, not changed).
     #[arg(long)]
     kb: Option<PathBuf>,
@@ -122,6 +126,17 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
     if a.kb.is_some() {
         c.kb_seed = a.kb.clone();
     }
+    if let Some(r) = &a.reward {
+        if c.mode != Mode::Human {
+            return Err(Failure::usage(
+                "--reward is the baseline of `--mode human`; other modes propose their own rewards",
+            ));
+        }
+        c.baseline =
+            Some(std::fs::canonicalize(r).map_err(|e| {
+                Failure::work("input", format!("cannot read {}: {e}", r.display()))
+            })?);
+    }
     c.llm = c.llm.from_env();
     set!(c.llm.model, a.model);
     set!(c.llm.base_url, a.base_url);
@@ -161,6 +176,7 @@ pub fn run(a: EvolveArgs) -> Outcome {
                 || a.jobs.is_some()
                 || a.seed.is_some()
                 || a.kb.is_some()
+                || a.reward.is_some()
                 || a.model.is_some()
                 || a.base_url.is_some()
                 || a.out.is_some();
@@ -189,7 +205,10 @@ pub fn run(a: EvolveArgs) -> Outcome {
     };
     let c = run.config.clone();
     let who = if c.mode == Mode::Human {
-        "none: the task's human reward is trained K times".to_string()
+        match &c.baseline {
+            Some(p) => format!("none: the baseline {} is trained K times", p.display()),
+            None => "none: the task's human reward is trained K times".to_string(),
+        }
     } else {
         proposer.describe()
     };
