@@ -8,7 +8,7 @@
 //!    the candidate as module `candidate` (its own file, so rustc's line numbers are the
 //!    candidate's), and `export_reward!` with the task, layout hash and unit names.
 //! 4. rustc (the real binary, not cargo) compiles it for `wasm32-wasip2` against the prebuilt SDK,
-//!    in a clean environment, with a timeout and memory, CPU and file-size caps ([`crate::jail`]).
+//!    in a clean environment, with a timeout and memory, CPU and file-size caps (`host/src/jail.rs`).
 //! 5. rustc's errors are condensed to the first few, located in the candidate's own lines.
 //! 6. The component is cached by a hash of (source, task layout, SDK, rustc version, flags).
 

@@ -1,6 +1,6 @@
 //! Structural decoupling: the Reward Structural Units of a reward source (paper §3.1).
 //!
-//! Three stages, tried in order, each a linear scan of the masked source (see [`crate::scan`]):
+//! Three stages, tried in order, each a linear scan of the masked source (see `host/src/scan.rs`):
 //!
 //! 1. the returned dictionary: the last `( total, rew_dict!{..} )` in `compute_reward`, whether it
 //!    is the tail expression, a `return`, or the tail of a branch;

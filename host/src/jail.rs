@@ -29,7 +29,9 @@ pub enum JailOutcome {
         code: Option<i32>,
         /// The signal that ended it, if any.
         signal: Option<i32>,
-        /// Captured stdout (capped).
+        /// Captured stdout (capped). rustc's is not read (its diagnostics go to stderr), but
+        /// a jailed tool's output is kept whole and tested.
+        #[allow(dead_code)]
         stdout: Vec<u8>,
         /// Captured stderr (capped).
         stderr: Vec<u8>,
