@@ -83,12 +83,24 @@ fn reward_call(c: &mut Criterion) {
                 SandboxLimits::default(),
             )
             .unwrap();
+        let noop_wasm = compiler.compile(
+            "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict! { \"zero\" => 0.0 }) }",
+            &target(task),
+        );
+        let noop_bare = bare
+            .load(&noop_wasm.unwrap().wasm, SandboxLimits::default())
+            .unwrap();
         let obs = rows(task, 4096);
         let mut out = RewardOutput::default();
         let mut inst = noop.instance();
         g.bench_function("sandboxed no-op reward/4096", |b| {
             b.iter(|| inst.compute(&obs, 4096, &mut out).unwrap())
         });
+        let mut inst = noop_bare.instance();
+        g.bench_function(
+            "sandboxed no-op reward, no fuel, epoch or NaN canonicalisation/4096",
+            |b| b.iter(|| inst.compute(&obs, 4096, &mut out).unwrap()),
+        );
         let obs = rows(task, 1);
         g.bench_function("instantiate + first call (1 env)", |b| {
             b.iter(|| plugin.instance().compute(&obs, 1, &mut out).unwrap())
