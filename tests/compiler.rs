@@ -5,16 +5,7 @@ use std::time::Duration;
 
 use sdkre::compile::{CompileError, CompileOptions, Compiler};
 
-use crate::util::{cache, compiler, fixture, root, target};
-
-fn expectation(text: &str) -> String {
-    text.lines()
-        .next()
-        .unwrap()
-        .trim_start_matches("// expect:")
-        .trim()
-        .to_string()
-}
+use crate::util::{cache, compiler, expectation, fixture, root, target};
 
 #[test]
 fn every_hostile_source_is_refused_or_contained() {

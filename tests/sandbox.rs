@@ -84,13 +84,7 @@ fn hostile(name: &str, limits: SandboxLimits) -> Result<sdkre::sandbox::RewardPl
 }
 
 fn expected(name: &str) -> String {
-    let text = fixture(&format!("guests/examples/hostile/{name}.rs"));
-    text.lines()
-        .next()
-        .unwrap()
-        .trim_start_matches("// expect:")
-        .trim()
-        .to_string()
+    crate::util::expectation(&fixture(&format!("guests/examples/hostile/{name}.rs")))
 }
 
 #[test]

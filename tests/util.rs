@@ -119,3 +119,13 @@ pub fn ok(args: &[&str]) -> Out {
 pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("tempdir")
 }
+
+/// The expectation on a fixture's first line: `// expect: WHAT`.
+pub fn expectation(text: &str) -> String {
+    text.lines()
+        .next()
+        .unwrap_or_default()
+        .trim_start_matches("// expect:")
+        .trim()
+        .to_string()
+}

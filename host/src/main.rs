@@ -677,6 +677,17 @@ fn score(a: ScoreArgs) -> Outcome {
     Ok(())
 }
 
+/// A record by hash prefix, or else by unit name.
+fn find_record<'a>(
+    base: &'a KnowledgeBase,
+    id: &str,
+    kb: &Path,
+) -> Result<&'a kb::Record, Failure> {
+    base.get(id)
+        .or_else(|| base.records.iter().find(|r| r.name == id))
+        .ok_or_else(|| Failure::work("kb", format!("no record `{id}` in {}", kb.display())))
+}
+
 fn kb_err(e: kb::KbError) -> Failure {
     Failure::work("kb", e)
 }
@@ -716,12 +727,7 @@ fn kb_cmd(k: KbCmd) -> Outcome {
         }
         KbCmd::Show { id, kb, json } => {
             let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
-            let r = base
-                .get(&id)
-                .or_else(|| base.records.iter().find(|r| r.name == id))
-                .ok_or_else(|| {
-                    Failure::work("kb", format!("no record `{id}` in {}", kb.display()))
-                })?;
+            let r = find_record(&base, &id, &kb)?;
             if json {
                 print_json(&serde_json::to_value(r).expect("json"));
             } else {
@@ -774,12 +780,7 @@ fn kb_cmd(k: KbCmd) -> Outcome {
         }
         KbCmd::ExportUnit { id, kb, out } => {
             let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
-            let r = base
-                .get(&id)
-                .or_else(|| base.records.iter().find(|r| r.name == id))
-                .ok_or_else(|| {
-                    Failure::work("kb", format!("no record `{id}` in {}", kb.display()))
-                })?;
+            let r = find_record(&base, &id, &kb)?;
             let c = compiler().map_err(|e| Failure::work(e.category(), e))?;
             let m =
                 sdkre::units::export(r, &c, &out).map_err(|e| Failure::work(e.category(), e))?;

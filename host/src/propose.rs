@@ -132,6 +132,18 @@ struct Gen {
     support: Vec<(String, String)>,
 }
 
+impl Gen {
+    /// A library unit with its constants mutated (each with probability 1/2).
+    fn from_library(u: &LibraryUnit, rng: &mut impl Rng) -> Gen {
+        Gen {
+            name: u.name.clone(),
+            param: "o".into(),
+            body: mutate(&u.body, 0.5, rng),
+            support: Vec::new(),
+        }
+    }
+}
+
 static RE_FN: LazyLock<Regex> = LazyLock::new(|| {
     Regex::new(r"(?m)^\s*(?:pub\s+)?fn\s+(\w+)\s*\(\s*(\w+)\s*:\s*&\s*Obs\s*\)\s*->\s*f32\s*\{")
         .expect("re")
@@ -341,16 +353,7 @@ impl Offline {
             let n = rng.random_range(2..=4usize).min(pool.len());
             for _ in 0..n {
                 let u = pool.remove(rng.random_range(0..pool.len()));
-                let body = mutate(&u.body, 0.5, &mut rng);
-                push(
-                    &mut units,
-                    Gen {
-                        name: u.name.clone(),
-                        param: "o".into(),
-                        body,
-                        support: Vec::new(),
-                    },
-                );
+                push(&mut units, Gen::from_library(u, &mut rng));
             }
         }
         if request.best_source.is_some() || !request.units.is_empty() || units.is_empty() {
@@ -360,16 +363,7 @@ impl Offline {
                 .collect();
             if !fresh.is_empty() {
                 let u = fresh[rng.random_range(0..fresh.len())];
-                let body = mutate(&u.body, 0.5, &mut rng);
-                push(
-                    &mut units,
-                    Gen {
-                        name: u.name.clone(),
-                        param: "o".into(),
-                        body,
-                        support: Vec::new(),
-                    },
-                );
+                push(&mut units, Gen::from_library(u, &mut rng));
             }
         }
         if units.is_empty() {

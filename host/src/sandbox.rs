@@ -426,22 +426,13 @@ impl RewardPlugin {
         row_width: usize,
     ) -> Result<(), RewardError> {
         let i = &self.info;
-        if i.task != task {
-            return Err(RewardError::load(format!(
-                "the component was built for task `{}`, not `{task}`",
-                i.task
-            )));
-        }
-        if i.layout_hash != layout_hash || i.row_width != row_width {
-            return Err(RewardError::load(format!(
-                "the component was built for another observation layout of `{task}` (layout {} with {} values per env; this task has {} with {}): rebuild it",
-                short(&i.layout_hash),
-                i.row_width,
-                short(layout_hash),
-                row_width
-            )));
-        }
-        Ok(())
+        check_built_for(
+            "the component",
+            (&i.task, &i.layout_hash, i.row_width),
+            task,
+            layout_hash,
+            row_width,
+        )
     }
 
     /// A new instance with its own store, for one worker.
@@ -506,6 +497,46 @@ fn instantiate<W: World>(
         store,
         world,
         stderr,
+    })
+}
+
+/// Refuses a component (`what`) built for (task, layout hash, row width) `built` unless that is
+/// the given task and layout.
+fn check_built_for(
+    what: &str,
+    built: (&str, &str, usize),
+    task: &str,
+    layout_hash: &str,
+    row_width: usize,
+) -> Result<(), RewardError> {
+    let (built_task, built_hash, built_width) = built;
+    if built_task != task {
+        return Err(RewardError::load(format!(
+            "{what} was built for task `{built_task}`, not `{task}`"
+        )));
+    }
+    if built_hash != layout_hash || built_width != row_width {
+        return Err(RewardError::load(format!(
+            "{what} was built for another observation layout of `{task}` (layout {} with {built_width} values per env; this task has {} with {row_width}): rebuild it",
+            short(built_hash),
+            short(layout_hash),
+        )));
+    }
+    Ok(())
+}
+
+/// Checks a batch's length against its env count and row width; the env count as the ABI's u32.
+fn batch_envs(obs: &[f32], n_envs: usize, width: usize) -> Result<u32, RewardError> {
+    if obs.len() != n_envs * width {
+        return Err(RewardError::Shape {
+            message: format!(
+                "observation batch has {} values, expected {n_envs} envs x {width}",
+                obs.len()
+            ),
+        });
+    }
+    u32::try_from(n_envs).map_err(|_| RewardError::Shape {
+        message: format!("{n_envs} envs is too many"),
     })
 }
 
@@ -738,18 +769,7 @@ impl RewardFn for RewardInstance {
         n_envs: usize,
         out: &mut RewardOutput,
     ) -> Result<(), RewardError> {
-        let width = self.plugin.info.row_width;
-        if obs.len() != n_envs * width {
-            return Err(RewardError::Shape {
-                message: format!(
-                    "observation batch has {} values, expected {n_envs} envs x {width}",
-                    obs.len()
-                ),
-            });
-        }
-        let n = u32::try_from(n_envs).map_err(|_| RewardError::Shape {
-            message: format!("{n_envs} envs is too many"),
-        })?;
+        let n = batch_envs(obs, n_envs, self.plugin.info.row_width)?;
         let live = match self.live.take() {
             Some(l) => l,
             None => self.plugin.instantiate()?,
@@ -880,21 +900,14 @@ impl UnitPlugin {
         row_width: usize,
     ) -> Result<(), RewardError> {
         let i = &self.info;
-        if i.task != task {
-            return Err(RewardError::load(format!(
-                "the unit `{}` was built for task `{}`, not `{task}`",
-                i.name, i.task
-            )));
-        }
-        if i.layout_hash != layout_hash || i.row_width != row_width {
-            return Err(RewardError::load(format!(
-                "the unit `{}` was built for another observation layout of `{task}` (layout {}, this task has {}): rebuild it",
-                i.name,
-                short(&i.layout_hash),
-                short(layout_hash)
-            )));
-        }
-        Ok(())
+        let what = format!("the unit `{}`", i.name);
+        check_built_for(
+            &what,
+            (&i.task, &i.layout_hash, i.row_width),
+            task,
+            layout_hash,
+            row_width,
+        )
     }
 
     /// A new instance with its own store, for one worker.
@@ -925,18 +938,7 @@ impl UnitInstance {
         n_envs: usize,
         out: &mut Vec<f32>,
     ) -> Result<(), RewardError> {
-        let width = self.plugin.info.row_width;
-        if obs.len() != n_envs * width {
-            return Err(RewardError::Shape {
-                message: format!(
-                    "observation batch has {} values, expected {n_envs} envs x {width}",
-                    obs.len()
-                ),
-            });
-        }
-        let n = u32::try_from(n_envs).map_err(|_| RewardError::Shape {
-            message: format!("{n_envs} envs is too many"),
-        })?;
+        let n = batch_envs(obs, n_envs, self.plugin.info.row_width)?;
         let mut live = match self.live.take() {
             Some(l) => l,
             None => instantiate::<unit_bindings::Unit>(

@@ -610,6 +610,8 @@ pub fn train(
     let (mut mb_act, mut mb_old, mut mb_adv, mut mb_ret) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut scratch = Scratch::default();
+    let (mut truncated, mut boot, mut finals): (Vec<usize>, Vec<f32>, Vec<f32>) =
+        (Vec::new(), Vec::new(), Vec::new());
     let mut grad_actor = vec![0.0f32; policy.actor.len() + ad];
     let mut grad_critic = vec![0.0f32; policy.critic.len()];
 
@@ -678,17 +680,18 @@ pub fn train(
             } else {
                 1.0
             };
-            let truncated: Vec<usize> =
-                (0..e).filter(|&i| sr.dones[i] == Done::Truncated).collect();
-            let mut boot = vec![0.0f32; e];
+            // Truncated episodes bootstrap from the value of their final (pre-reset) observation.
+            truncated.clear();
+            truncated.extend((0..e).filter(|&i| sr.dones[i] == Done::Truncated));
+            boot.clear();
+            boot.resize(e, 0.0);
             if !truncated.is_empty() {
-                let mut finals = Vec::with_capacity(truncated.len() * od);
+                finals.clear();
                 for &i in &truncated {
                     finals.extend_from_slice(&sr.rows[i * rw..i * rw + od]);
                 }
-                let mut nf = Vec::new();
-                policy.normalise(&finals, &mut nf);
-                policy.critic.forward(&nf, truncated.len(), &mut cc);
+                policy.normalise(&finals, &mut norm_obs);
+                policy.critic.forward(&norm_obs, truncated.len(), &mut cc);
                 for (k, &i) in truncated.iter().enumerate() {
                     boot[i] = cc.output()[k];
                 }
