@@ -965,11 +965,17 @@ impl UnitInstance {
             Err(e) => return Err(classify(e, &live, &self.plugin.limits, n_envs, budget)),
         };
         self.live = Some(live);
-        check_output(
-            std::slice::from_ref(&self.plugin.info.name),
-            n_envs,
-            &values,
-            &values,
+        // One value per env: the unit's values are its totals; a non-finite one names the unit.
+        let name = &self.plugin.info.name;
+        check_output(std::slice::from_ref(name), n_envs, &values, &values).map_err(
+            |e| match e {
+                RewardError::NonFinite { env, value, .. } => RewardError::NonFinite {
+                    unit: name.clone(),
+                    env,
+                    value,
+                },
+                other => other,
+            },
         )?;
         *out = values;
         Ok(())
