@@ -51,6 +51,14 @@ impl RewDict {
         &self.values[..self.names.len()]
     }
 
+    /// All value slots, in the order of [`RewDict::names`]; those past [`RewDict::len`] are 0.
+    /// Used by the batch loop, which reads them without a length check.
+    #[doc(hidden)]
+    #[inline(always)]
+    pub fn slots(&self) -> &[f32; MAX_UNITS] {
+        &self.values
+    }
+
     /// Number of units.
     #[inline]
     pub fn len(&self) -> usize {
