@@ -174,3 +174,48 @@ fn the_human_rewards_compile() {
         assert_eq!(&file, source);
     }
 }
+
+/// The f32x4 arithmetic instructions in a component's code (its core modules included).
+fn f32x4_arithmetic(component: &[u8]) -> usize {
+    use wasmparser::{Operator, Parser, Payload};
+    let mut n = 0;
+    for payload in Parser::new(0).parse_all(component) {
+        if let Payload::CodeSectionEntry(body) = payload.unwrap() {
+            for op in body.get_operators_reader().unwrap() {
+                n += matches!(
+                    op.unwrap(),
+                    Operator::F32x4Add
+                        | Operator::F32x4Sub
+                        | Operator::F32x4Mul
+                        | Operator::F32x4Div
+                        | Operator::F32x4Sqrt
+                ) as usize;
+            }
+        }
+    }
+    n
+}
+
+#[test]
+fn the_batch_loop_of_a_compiled_reward_runs_on_wasm_simd() {
+    // compute_batch's fast path vectorises each reward across environments; without it the
+    // sandboxed call costs 2-3x more (BENCHMARKS.md). An exit added to that loop, or a compile
+    // flag lost, shows up here as scalar code.
+    for task in sdkre_tasks::names() {
+        let source = sdkre::native::human::source(task).unwrap();
+        let wasm = compiler().compile(source, &target(task)).unwrap().wasm;
+        let n = f32x4_arithmetic(&wasm);
+        assert!(
+            n >= 4,
+            "{task}: {n} f32x4 arithmetic instructions in the component"
+        );
+    }
+    // A control: a reward with no arithmetic has none, so the count measures the reward.
+    let constant =
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { (1.0, rew_dict! { \"one\" => 1.0 }) }";
+    let wasm = compiler()
+        .compile(constant, &target("cart-pole"))
+        .unwrap()
+        .wasm;
+    assert_eq!(f32x4_arithmetic(&wasm), 0);
+}
