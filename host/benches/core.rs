@@ -173,9 +173,27 @@ fn benches(c: &mut Criterion) {
     );
 }
 
+/// Checking a reward batch for NaN and infinities: the vectorisable chunked check against
+/// `position`, which stops at the first bad value and so is checked one value at a time.
+fn output_check(c: &mut Criterion) {
+    let values: Vec<f32> = (0..4096 * 4).map(|i| (i as f32 * 0.37).sin()).collect();
+    let mut g = c.benchmark_group("finiteness check of 4096 envs x 4 values");
+    g.bench_function("position(!is_finite)", |b| {
+        b.iter(|| {
+            std::hint::black_box(&values)
+                .iter()
+                .position(|v| !v.is_finite())
+        })
+    });
+    g.bench_function("first_non_finite (chunks of 64)", |b| {
+        b.iter(|| sdkre::reward::first_non_finite(std::hint::black_box(&values)))
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = core;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
-    targets = benches
+    targets = benches, output_check
 }
 criterion_main!(core);

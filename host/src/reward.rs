@@ -151,14 +151,14 @@ pub fn check_output(
             ),
         });
     }
-    if let Some(e) = total.iter().position(|v| !v.is_finite()) {
+    if let Some(e) = first_non_finite(total) {
         return Err(RewardError::NonFinite {
             unit: "total".into(),
             env: e,
             value: total[e].to_string(),
         });
     }
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+    if let Some(i) = first_non_finite(values) {
         let (u, e) = (i / n_envs.max(1), i % n_envs.max(1));
         return Err(RewardError::NonFinite {
             unit: units[u].clone(),
@@ -167,6 +167,30 @@ pub fn check_output(
         });
     }
     Ok(())
+}
+
+/// Index of the first value that is NaN or infinite.
+///
+/// Checks 64 values at a time without an early exit, which the compiler vectorises, and looks
+/// for the exact index only in a chunk that fails: 2.5-3x faster than `position` on the 16,384
+/// values of a 4096-env, 3-unit batch (`cargo bench -p sdkre --bench core`, BENCHMARKS.md).
+/// Every reward call is checked, natively and sandboxed.
+pub fn first_non_finite(xs: &[f32]) -> Option<usize> {
+    const CHUNK: usize = 64;
+    for (c, chunk) in xs.chunks(CHUNK).enumerate() {
+        // An exponent of all ones is NaN or infinity; summing the flags keeps the loop branch-free.
+        let bad: u32 = chunk
+            .iter()
+            .map(|v| u32::from(v.to_bits() & 0x7f80_0000 == 0x7f80_0000))
+            .sum();
+        if bad != 0 {
+            return chunk
+                .iter()
+                .position(|v| !v.is_finite())
+                .map(|i| c * CHUNK + i);
+        }
+    }
+    None
 }
 
 #[cfg(test)]
@@ -200,6 +224,31 @@ mod tests {
                 .unwrap_err()
                 .category(),
             "shape"
+        );
+    }
+
+    #[test]
+    fn first_non_finite_finds_the_first_bad_value_anywhere() {
+        assert_eq!(first_non_finite(&[]), None);
+        let mut xs = vec![1.5f32; 200];
+        assert_eq!(first_non_finite(&xs), None);
+        for (at, bad) in [
+            (0, f32::NAN),
+            (63, f32::INFINITY),
+            (64, -f32::INFINITY),
+            (199, f32::NAN),
+        ] {
+            xs[at] = bad;
+            if at + 7 < xs.len() {
+                xs[at + 7] = f32::NAN;
+            }
+            assert_eq!(first_non_finite(&xs), Some(at), "{bad} at {at}");
+            xs.fill(1.5);
+        }
+        // -0.0, subnormals and the largest finite value are finite.
+        assert_eq!(
+            first_non_finite(&[-0.0, f32::MIN_POSITIVE / 2.0, f32::MAX, f32::MIN]),
+            None
         );
     }
 }
