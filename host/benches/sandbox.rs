@@ -109,6 +109,36 @@ fn reward_call(c: &mut Criterion) {
     }
 }
 
+/// Moving a 4096-env quadcopter batch (33 values per row): the row copy the sandbox does, against
+/// gathering only the columns a reward reads into column-major order (an alternative input
+/// layout that would copy less).
+fn input_batch(c: &mut Criterion) {
+    let n = 4096;
+    let w = 33;
+    let rows = rows("quadcopter", n);
+    let mut out = vec![0.0f32; n * w];
+    let mut g = c.benchmark_group("input batch/quadcopter 4096 envs");
+    g.bench_function("copy the rows (540 KB)", |b| {
+        b.iter(|| out.copy_from_slice(std::hint::black_box(&rows)))
+    });
+    let gather = |cols: &[usize], out: &mut [f32]| {
+        for (c, &col) in cols.iter().enumerate() {
+            for (o, row) in out[c * n..][..n].iter_mut().zip(rows.chunks_exact(w)) {
+                *o = row[col];
+            }
+        }
+    };
+    let read: Vec<usize> = vec![0, 1, 2, 3, 4, 5, 6, 10, 11, 12];
+    g.bench_function("gather the 10 columns the human reward reads", |b| {
+        b.iter(|| gather(std::hint::black_box(&read), &mut out))
+    });
+    let all: Vec<usize> = (0..w).collect();
+    g.bench_function("gather all 33 columns", |b| {
+        b.iter(|| gather(std::hint::black_box(&all), &mut out))
+    });
+    g.finish();
+}
+
 fn compile_time(c: &mut Criterion) {
     let compiler = Compiler::new().expect("compiler");
     let t = target("cart-pole");
@@ -175,6 +205,6 @@ fn compile_time(c: &mut Criterion) {
 criterion_group! {
     name = sandbox;
     config = Criterion::default().sample_size(30).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = reward_call, compile_time
+    targets = reward_call, input_batch, compile_time
 }
 criterion_main!(sandbox);
