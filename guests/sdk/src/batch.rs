@@ -61,12 +61,15 @@ where
     values.resize(k * n_envs, 0.0);
     // The dictionary names every env of a block must return (by pointer: a dictionary written
     // once returns the same static slice every time) for the block to take the fast path.
-    let expected = match obs.get(..w) {
+    let mut expected = match obs.get(..w) {
         Some(row) if n_envs >= BLOCK => {
             Some(f(&O::from_row(row)).1.names()).filter(|n| *n == units)
         }
         _ => None,
     };
+    // A block that fails the fast path is computed twice; a reward whose dictionaries keep
+    // differing (more than a quarter of its blocks, past the first few) stops trying.
+    let (mut tried, mut missed) = (0usize, 0usize);
     let mut start = 0;
     while start < n_envs {
         let end = (start + BLOCK).min(n_envs);
@@ -86,7 +89,13 @@ where
                         v[u][i] = dv[u];
                     }
                 }
-                if !other {
+                tried += 1;
+                if other {
+                    missed += 1;
+                    if 4 * missed > tried + 4 {
+                        expected = None;
+                    }
+                } else {
                     total[start..][..BLOCK].copy_from_slice(&t);
                     for u in 0..k {
                         values[u * n_envs + start..][..BLOCK].copy_from_slice(&v[u]);
@@ -221,6 +230,26 @@ mod tests {
         let both = |o: &Two| (o.a * o.b, rew_dict! { "a" => o.a, "b" => -o.b });
         compute_batch(both, &["a", "b"], &obs, n, &mut t, &mut v).unwrap();
         assert_eq!((t, v), reference(both, &["a", "b"], &obs));
+    }
+
+    #[test]
+    fn a_reward_whose_dictionaries_keep_differing_gives_the_same_values() {
+        // Every block mixes the two dictionaries, so the fast path gives up after a few blocks;
+        // a late run of single-dictionary blocks then goes the general way, just as correctly.
+        let n = 40 * BLOCK + 3;
+        let obs: Vec<f32> = (0..n)
+            .flat_map(|e| {
+                let a = if e < 30 * BLOCK && e % 5 == 0 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                [a, e as f32]
+            })
+            .collect();
+        let (mut t, mut v) = (Vec::new(), Vec::new());
+        compute_batch(reward, &["a", "b"], &obs, n, &mut t, &mut v).unwrap();
+        assert_eq!((t, v), reference(reward, &["a", "b"], &obs));
     }
 
     #[test]
