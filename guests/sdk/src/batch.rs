@@ -25,8 +25,9 @@ const BLOCK: usize = 16;
 ///
 /// Environments go in blocks of 16 through a loop with no branches out of it, so the compiler
 /// can vectorise the reward across environments (it does for `wasm32` with `simd128`, where it
-/// is what makes the sandboxed call fast; see BENCHMARKS.md). A block whose dictionaries do not
-/// all name `units` in order, and the last partial block, take the general path.
+/// is what makes the sandboxed call fast; see BENCHMARKS.md). The first block, a block whose
+/// dictionaries do not all name `units` in order, and the last partial block take the general
+/// path.
 pub fn compute_batch<O, F>(
     f: F,
     units: &[&str],
@@ -60,13 +61,10 @@ where
     values.clear();
     values.resize(k * n_envs, 0.0);
     // The dictionary names every env of a block must return (by pointer: a dictionary written
-    // once returns the same static slice every time) for the block to take the fast path.
-    let mut expected = match obs.get(..w) {
-        Some(row) if n_envs >= BLOCK => {
-            Some(f(&O::from_row(row)).1.names()).filter(|n| *n == units)
-        }
-        _ => None,
-    };
+    // once returns the same static slice every time) for the block to take the fast path: those
+    // of the first env the general path finds naming `units` in order.
+    let mut expected: Option<&'static [&'static str]> = None;
+    let mut gave_up = false;
     // A block that fails the fast path is computed twice; a reward whose dictionaries keep
     // differing (more than a quarter of its blocks, past the first few) stops trying.
     let (mut tried, mut missed) = (0usize, 0usize);
@@ -94,6 +92,7 @@ where
                     missed += 1;
                     if 4 * missed > tried + 4 {
                         expected = None;
+                        gave_up = true;
                     }
                 } else {
                     total[start..][..BLOCK].copy_from_slice(&t);
@@ -109,6 +108,9 @@ where
             for e in start..end {
                 let (t, dict) = f(&O::from_row(&obs[e * w..e * w + w]));
                 total[e] = t;
+                if expected.is_none() && !gave_up && dict.names() == units {
+                    expected = Some(dict.names());
+                }
                 for (name, v) in dict.iter() {
                     match units.iter().position(|u| *u == name) {
                         Some(u) => values[u * n_envs + e] = v,
@@ -249,7 +251,12 @@ mod tests {
             .collect();
         let (mut t, mut v) = (Vec::new(), Vec::new());
         compute_batch(reward, &["a", "b"], &obs, n, &mut t, &mut v).unwrap();
-        assert_eq!((t, v), reference(reward, &["a", "b"], &obs));
+        assert_eq!((t.clone(), v.clone()), reference(reward, &["a", "b"], &obs));
+        // The first env taking the rarer branch changes nothing either.
+        let mut first_rare = obs.clone();
+        first_rare[0] = -3.0;
+        compute_batch(reward, &["a", "b"], &first_rare, n, &mut t, &mut v).unwrap();
+        assert_eq!((t, v), reference(reward, &["a", "b"], &first_rare));
     }
 
     #[test]
