@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use rand::{Rng, SeedableRng};
 use sdkre::compile::{CompileOptions, Compiler, Target};
 use sdkre::sandbox::{RewardPlugin, Sandbox, SandboxLimits};
 
@@ -61,19 +60,9 @@ pub fn plugin_with(source: &str, task: &str, limits: SandboxLimits) -> RewardPlu
 /// Reward rows of `steps` steps of a task with uniformly random actions: `steps` batches of
 /// `n_envs` rows.
 pub fn rollout_rows(task: &str, n_envs: usize, steps: usize, seed: u64) -> Vec<Vec<f32>> {
-    let mut t = sdkre_tasks::make(task, n_envs, 1).unwrap();
-    t.reset(seed);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut out = sdkre_tasks::StepResult::default();
-    let ad = t.spec().act_dim;
+    let mut roll = sdkre_tasks::RandomRollout::new(task, n_envs, seed).unwrap();
     (0..steps)
-        .map(|_| {
-            let a: Vec<f32> = (0..n_envs * ad)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
-            t.step(&a, &mut out).unwrap();
-            out.rows.clone()
-        })
+        .map(|_| roll.step().unwrap().rows.clone())
         .collect()
 }
 

@@ -5,23 +5,14 @@
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use rand::{Rng, SeedableRng};
 use sdkre::compile::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
 
 fn rows(task: &str, n: usize) -> Vec<f32> {
-    let mut t = sdkre_tasks::make(task, n, 1).unwrap();
-    t.reset(1);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut out = sdkre_tasks::StepResult::default();
-    for _ in 0..20 {
-        let a: Vec<f32> = (0..n * t.spec().act_dim)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        t.step(&a, &mut out).unwrap();
-    }
-    out.rows
+    sdkre_tasks::RandomRollout::new(task, n, 1)
+        .and_then(|mut r| r.rows_after(20))
+        .unwrap()
 }
 
 fn target(task: &str) -> Target {

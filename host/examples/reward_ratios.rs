@@ -14,7 +14,6 @@
 
 use std::time::Instant;
 
-use rand::{Rng, SeedableRng};
 use sdkre::compile::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
@@ -23,26 +22,12 @@ const ENVS: usize = 4096;
 const ROUNDS: usize = 60;
 const CALLS_PER_ROUND: usize = 20;
 
-fn rows(task: &str, n: usize) -> Result<Vec<f32>, Box<dyn std::error::Error>> {
-    let mut t = sdkre_tasks::make(task, n, 1)?;
-    t.reset(1);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let mut out = sdkre_tasks::StepResult::default();
-    for _ in 0..20 {
-        let a: Vec<f32> = (0..n * t.spec().act_dim)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        t.step(&a, &mut out)?;
-    }
-    Ok(out.rows)
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(task) = args.first() else {
         return Err("usage: reward_ratios TASK [COMPONENT.wasm ...]".into());
     };
-    let obs = rows(task, ENVS)?;
+    let obs = sdkre_tasks::RandomRollout::new(task, ENVS, 1)?.rows_after(20)?;
     let mut native = sdkre::native::human::native(task).ok_or("no human reward for this task")?;
     let mut reference = RewardOutput::default();
     native.compute(&obs, ENVS, &mut reference)?;

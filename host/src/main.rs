@@ -10,7 +10,6 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use rand::{Rng, SeedableRng};
 use serde_json::json;
 
 use sdkre::compile::{Compiler, Target};
@@ -512,7 +511,7 @@ fn open_reward(
 }
 
 fn eval(a: EvalArgs) -> Outcome {
-    let spec = spec_of(&a.task)?;
+    spec_of(&a.task)?;
     if a.envs == 0 || a.steps == 0 {
         return Err(Failure::usage("--envs and --steps must be positive"));
     }
@@ -523,19 +522,14 @@ fn eval(a: EvalArgs) -> Outcome {
     let (opened, _sandbox) = open_reward(&a.reward, &a.task, a.native, limits)?;
     let units = opened.units();
     let mut reward = opened.into_fn();
-    let mut task = sdkre_tasks::make(&a.task, a.envs, 1).map_err(Failure::usage)?;
-    task.reset(a.seed);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
-    let (mut sr, mut out) = (sdkre_tasks::StepResult::default(), RewardOutput::default());
+    let mut roll =
+        sdkre_tasks::RandomRollout::new(&a.task, a.envs, a.seed).map_err(Failure::usage)?;
+    let mut out = RewardOutput::default();
     let mut stats: Vec<(f64, f64, f64)> =
         vec![(0.0, f64::INFINITY, f64::NEG_INFINITY); units.len() + 1];
     let mut call_time = 0.0;
     for step in 0..a.steps {
-        let actions: Vec<f32> = (0..a.envs * spec.act_dim)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        task.step(&actions, &mut sr)
-            .map_err(|e| Failure::work("task", e))?;
+        let sr = roll.step().map_err(|e| Failure::work("task", e))?;
         let t = Instant::now();
         reward
             .compute(&sr.rows, a.envs, &mut out)

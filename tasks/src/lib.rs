@@ -151,3 +151,47 @@ pub fn entry(name: &str) -> Result<&'static TaskEntry, TaskError> {
 pub fn make(name: &str, n_envs: usize, threads: usize) -> Result<Box<dyn Task>, TaskError> {
     Ok((entry(name)?.make)(n_envs, threads))
 }
+
+/// A task stepped with actions drawn uniformly from [-1, 1]: the rollouts `sdkre eval`, the
+/// tests and the benchmarks feed rewards with. Deterministic per seed (the task is reset with
+/// it and the actions come from a ChaCha8 stream of it); one physics thread.
+pub struct RandomRollout {
+    task: Box<dyn Task>,
+    rng: rand_chacha::ChaCha8Rng,
+    actions: Vec<f32>,
+    out: StepResult,
+}
+
+impl RandomRollout {
+    /// `n_envs` environments of the named task, reset with `seed`.
+    pub fn new(name: &str, n_envs: usize, seed: u64) -> Result<RandomRollout, TaskError> {
+        use rand::SeedableRng;
+        let mut task = make(name, n_envs, 1)?;
+        task.reset(seed);
+        let len = n_envs * task.spec().act_dim;
+        Ok(RandomRollout {
+            task,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            actions: vec![0.0; len],
+            out: StepResult::default(),
+        })
+    }
+
+    /// One step with fresh random actions; its result (reward rows included).
+    pub fn step(&mut self) -> Result<&StepResult, TaskError> {
+        use rand::Rng;
+        for a in &mut self.actions {
+            *a = self.rng.random_range(-1.0..1.0);
+        }
+        self.task.step(&self.actions, &mut self.out)?;
+        Ok(&self.out)
+    }
+
+    /// The reward rows after `steps` steps.
+    pub fn rows_after(&mut self, steps: usize) -> Result<Vec<f32>, TaskError> {
+        for _ in 0..steps {
+            self.step()?;
+        }
+        Ok(self.out.rows.clone())
+    }
+}
