@@ -170,24 +170,24 @@ fn score_reads_a_log_and_reports_bad_lines() {
 fn kb_commands_round_trip_and_refuse_malformed_files() {
     let d = tmp();
     let kb = d.path().join("kb.json");
-    let mut base = sdkre::kb::KnowledgeBase::default();
+    let mut base = sdkre::core::kb::KnowledgeBase::default();
     for (i, (name, s)) in [("up", 0.9), ("mid", 0.6), ("low", 0.2)].iter().enumerate() {
-        let score = sdkre::score::UnitScore {
+        let score = sdkre::core::score::UnitScore {
             s1: *s,
             s2: *s,
             s3: *s,
             s4: *s,
             score: *s,
-            tier: sdkre::score::Tier::of(*s),
+            tier: sdkre::core::score::Tier::of(*s),
         };
         let snippet = format!("fn {name}(o: &Obs) -> f32 {{ {i}.0 }}");
-        let origin = sdkre::kb::Origin {
+        let origin = sdkre::core::kb::Origin {
             run: "t".into(),
             iteration: 1,
             candidate: Some(i as u32),
             at: 0,
         };
-        base.upsert(&sdkre::kb::Finding {
+        base.upsert(&sdkre::core::kb::Finding {
             name,
             task: "cart-pole",
             snippet: &snippet,

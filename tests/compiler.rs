@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use sdkre::compile::{CompileError, CompileOptions, Compiler};
+use sdkre::compiler::{CompileError, CompileOptions, Compiler};
 
 use crate::util::{cache, compiler, expectation, fixture, root, target};
 
@@ -129,7 +129,7 @@ fn a_unit_value_of_the_wrong_type_is_reported() {
 fn replies_are_unwrapped_and_empty_ones_explained() {
     let reply = format!(
         "Here is my reward:\n```rust\n{}```\nIt rewards uprightness.",
-        sdkre::native::human::cart_pole::SOURCE
+        sdkre::compiler::native::human::cart_pole::SOURCE
     );
     let c = compiler()
         .compile_text(&reply, &target("cart-pole"))
@@ -165,7 +165,7 @@ fn components_are_cached_by_content() {
 
 #[test]
 fn the_human_rewards_compile() {
-    for (task, source) in sdkre::native::human::SOURCES {
+    for (task, source) in sdkre::compiler::native::human::SOURCES {
         let c = compiler()
             .compile(source, &target(task))
             .unwrap_or_else(|e| panic!("{task}: {e}"));
@@ -202,7 +202,7 @@ fn the_batch_loop_of_a_compiled_reward_runs_on_wasm_simd() {
     // sandboxed call costs 2-3x more (BENCHMARKS.md). An exit added to that loop, or a compile
     // flag lost, shows up here as scalar code.
     for task in sdkre_tasks::names() {
-        let source = sdkre::native::human::source(task).unwrap();
+        let source = sdkre::compiler::native::human::source(task).unwrap();
         let wasm = compiler().compile(source, &target(task)).unwrap().wasm;
         let n = f32x4_arithmetic(&wasm);
         assert!(

@@ -14,10 +14,10 @@ fn run_once(p: &sdkre::sandbox::RewardPlugin, task: &str) -> Result<RewardOutput
 
 #[test]
 fn sandboxed_human_rewards_equal_their_native_builds_bit_for_bit() {
-    for (task, source) in sdkre::native::human::SOURCES {
+    for (task, source) in sdkre::compiler::native::human::SOURCES {
         let p = plugin(source, task);
         let mut wasm = p.instance();
-        let mut native = sdkre::native::human::native(task).unwrap();
+        let mut native = sdkre::compiler::native::human::native(task).unwrap();
         assert_eq!(wasm.units(), native.units(), "{task}");
         let (mut a, mut b) = (RewardOutput::default(), RewardOutput::default());
         for rows in rollout_rows(task, 16, 40, 7) {
@@ -33,7 +33,10 @@ fn sandboxed_human_rewards_equal_their_native_builds_bit_for_bit() {
 
 #[test]
 fn plugin_reports_task_layout_and_units() {
-    let p = plugin(sdkre::native::human::cart_pole::SOURCE, "cart-pole");
+    let p = plugin(
+        sdkre::compiler::native::human::cart_pole::SOURCE,
+        "cart-pole",
+    );
     let t = target("cart-pole");
     assert_eq!(p.info().task, "cart-pole");
     assert_eq!(
@@ -116,7 +119,10 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
             "hostile fixture {l} has no test"
         );
     }
-    let good = plugin(sdkre::native::human::cart_pole::SOURCE, "cart-pole");
+    let good = plugin(
+        sdkre::compiler::native::human::cart_pole::SOURCE,
+        "cart-pole",
+    );
     for name in names {
         let want = expected(name);
         let got = match hostile(name, SandboxLimits::default()) {
@@ -210,7 +216,7 @@ fn default_fuel_stops_a_runaway_at_4096_envs() {
 
 #[test]
 fn a_normal_reward_has_ten_times_fuel_headroom() {
-    for (task, source) in sdkre::native::human::SOURCES {
+    for (task, source) in sdkre::compiler::native::human::SOURCES {
         let p = plugin(source, task);
         let mut inst = p.instance();
         let n = 256;
@@ -228,7 +234,10 @@ fn a_normal_reward_has_ten_times_fuel_headroom() {
 
 #[test]
 fn batch_shape_is_checked_before_the_call() {
-    let p = plugin(sdkre::native::human::cart_pole::SOURCE, "cart-pole");
+    let p = plugin(
+        sdkre::compiler::native::human::cart_pole::SOURCE,
+        "cart-pole",
+    );
     let mut out = RewardOutput::default();
     let e = p.instance().compute(&[0.0; 9], 2, &mut out).unwrap_err();
     assert_eq!(e.category(), "shape");
@@ -248,7 +257,10 @@ fn not_a_component_and_wrong_world_are_load_errors() {
 
 #[test]
 fn plugins_are_shared_across_threads_with_one_instance_each() {
-    let p = plugin(sdkre::native::human::ball_balance::SOURCE, "ball-balance");
+    let p = plugin(
+        sdkre::compiler::native::human::ball_balance::SOURCE,
+        "ball-balance",
+    );
     let rows = rollout_rows("ball-balance", 32, 1, 5).remove(0);
     let mut reference = RewardOutput::default();
     p.instance().compute(&rows, 32, &mut reference).unwrap();

@@ -2,11 +2,11 @@
 
 use std::path::Path;
 
-use sdkre::kb::{Finding, KnowledgeBase, Origin};
+use sdkre::core::kb::{Finding, KnowledgeBase, Origin};
+use sdkre::core::score::{Tier, UnitScore};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::SandboxLimits;
-use sdkre::score::{Tier, UnitScore};
-use sdkre::units::{Composed, ComposedUnit, Composition};
+use sdkre::share::{Composed, ComposedUnit, Composition};
 
 use crate::util::{ok, rollout_rows, run, sandbox, tmp};
 
@@ -80,7 +80,8 @@ fn exported_units_compose_into_their_weighted_sum_and_travel_between_kbs() {
     let limits = SandboxLimits::default();
     let mut alone = Vec::new();
     for p in [&a, &b] {
-        let (plugin, _) = sdkre::units::open(p, "cart-pole", sandbox(), limits.clone()).unwrap();
+        let (plugin, _) =
+            sdkre::share::open_unit(p, "cart-pole", sandbox(), limits.clone()).unwrap();
         let mut v = Vec::new();
         plugin.instance().compute(rows, 16, &mut v).unwrap();
         alone.push(v);
@@ -242,7 +243,7 @@ fn tampered_mismatched_and_wrong_world_plugins_are_refused() {
     ok(&["kb", "export-unit", "upright", "--kb", s(&kb), "-o", s(&a)]);
     let limits = SandboxLimits::default();
     // Another task.
-    let e = sdkre::units::open(&a, "ball-balance", sandbox(), limits.clone()).unwrap_err();
+    let e = sdkre::share::open_unit(&a, "ball-balance", sandbox(), limits.clone()).unwrap_err();
     assert_eq!(e.category(), "load");
     assert!(e.to_string().contains("built for task `cart-pole`"), "{e}");
     // A changed snippet in the manifest.
@@ -253,7 +254,7 @@ fn tampered_mismatched_and_wrong_world_plugins_are_refused() {
         manifest.replace("K - o.pole_angle", "K + o.pole_angle"),
     )
     .unwrap();
-    let e = sdkre::units::open(&a, "cart-pole", sandbox(), limits.clone()).unwrap_err();
+    let e = sdkre::share::open_unit(&a, "cart-pole", sandbox(), limits.clone()).unwrap_err();
     assert!(e.to_string().contains("content hash (tampered)"), "{e}");
     std::fs::write(&mp, &manifest).unwrap();
     // A changed component.
@@ -261,15 +262,15 @@ fn tampered_mismatched_and_wrong_world_plugins_are_refused() {
     let last = bytes.len() - 1;
     bytes[last] ^= 1;
     std::fs::write(&a, &bytes).unwrap();
-    let e = sdkre::units::open(&a, "cart-pole", sandbox(), limits.clone()).unwrap_err();
+    let e = sdkre::share::open_unit(&a, "cart-pole", sandbox(), limits.clone()).unwrap_err();
     assert!(e.to_string().contains("tampered or replaced"), "{e}");
     bytes[last] ^= 1;
     std::fs::write(&a, &bytes).unwrap();
-    assert!(sdkre::units::open(&a, "cart-pole", sandbox(), limits.clone()).is_ok());
+    assert!(sdkre::share::open_unit(&a, "cart-pole", sandbox(), limits.clone()).is_ok());
     // No manifest.
     std::fs::remove_file(&mp).unwrap();
     assert!(
-        sdkre::units::open(&a, "cart-pole", sandbox(), limits.clone())
+        sdkre::share::open_unit(&a, "cart-pole", sandbox(), limits.clone())
             .unwrap_err()
             .to_string()
             .contains("needs its manifest")

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use sdkre::compile::{CompileOptions, Compiler, Target};
+use sdkre::compiler::{CompileOptions, Compiler, Target};
 use sdkre::sandbox::{RewardPlugin, Sandbox, SandboxLimits};
 
 /// The workspace root.

@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sdkre::kb::{Finding, KnowledgeBase, Origin};
-use sdkre::score::{LogRow, ScoreConfig, Tier, UnitScore};
+use sdkre::core::kb::{Finding, KnowledgeBase, Origin};
+use sdkre::core::score::{LogRow, ScoreConfig, Tier, UnitScore};
 
 /// An LLM-style reply: prose, a helper, constants, five units.
 const REPLY: &str = r#"Here is an improved reward function.
@@ -102,12 +102,12 @@ fn kb(n: usize) -> KnowledgeBase {
 
 fn benches(c: &mut Criterion) {
     c.bench_function("decouple: 5-unit LLM reply", |b| {
-        b.iter(|| sdkre::decouple::decouple(std::hint::black_box(REPLY)).unwrap())
+        b.iter(|| sdkre::core::decouple::decouple(std::hint::black_box(REPLY)).unwrap())
     });
     let rows = log(10, 500);
     let cfg = ScoreConfig::default();
     c.bench_function("score: 10 units x 500 iterations", |b| {
-        b.iter(|| sdkre::score::score_log(std::hint::black_box(&rows), &cfg))
+        b.iter(|| sdkre::core::score::score_log(std::hint::black_box(&rows), &cfg))
     });
     let base = kb(10_000);
     let score = UnitScore {
@@ -151,7 +151,7 @@ fn benches(c: &mut Criterion) {
         "kb: locked update (load, upsert, atomic save) of 10,000 records",
         |b| {
             b.iter(|| {
-                sdkre::kb::update(&path, |k| {
+                sdkre::core::kb::update(&path, |k| {
                     let origin = Origin {
                         run: "b".into(),
                         iteration: 1,

@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use sdkre::compile::{Compiler, Target};
+use sdkre::compiler::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
 
@@ -35,7 +35,7 @@ fn reward_call(c: &mut Criterion) {
     })
     .unwrap();
     for task in sdkre_tasks::names() {
-        let src = sdkre::native::human::source(task).unwrap();
+        let src = sdkre::compiler::native::human::source(task).unwrap();
         let wasm = compiler.compile(src, &target(task)).unwrap().wasm;
         let plugin = sandbox.load(&wasm, SandboxLimits::default()).unwrap();
         let free = unlimited.load(&wasm, SandboxLimits::default()).unwrap();
@@ -44,7 +44,7 @@ fn reward_call(c: &mut Criterion) {
         for n in [1usize, 64, 4096] {
             let obs = rows(task, n);
             let mut out = RewardOutput::default();
-            let mut native = sdkre::native::human::native(task).unwrap();
+            let mut native = sdkre::compiler::native::human::native(task).unwrap();
             g.bench_with_input(BenchmarkId::new("native", n), &n, |b, &n| {
                 b.iter(|| native.compute(&obs, n, &mut out).unwrap())
             });
@@ -133,7 +133,7 @@ fn input_batch(c: &mut Criterion) {
 fn compile_time(c: &mut Criterion) {
     let compiler = Compiler::new().expect("compiler");
     let t = target("cart-pole");
-    let src = sdkre::native::human::source("cart-pole").unwrap();
+    let src = sdkre::compiler::native::human::source("cart-pole").unwrap();
     let mut g = c.benchmark_group("compile/cart-pole human reward");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     let stamp = std::process::id() as u64 * 1_000_000 + Instant::now().elapsed().as_nanos() as u64;

@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use sdkre::compile::{Compiler, Target};
+use sdkre::compiler::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits};
 

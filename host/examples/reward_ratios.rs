@@ -14,7 +14,7 @@
 
 use std::time::Instant;
 
-use sdkre::compile::{Compiler, Target};
+use sdkre::compiler::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
 
@@ -28,14 +28,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: reward_ratios TASK [COMPONENT.wasm ...]".into());
     };
     let obs = sdkre_tasks::RandomRollout::new(task, ENVS, 1)?.rows_after(20)?;
-    let mut native = sdkre::native::human::native(task).ok_or("no human reward for this task")?;
+    let mut native =
+        sdkre::compiler::native::human::native(task).ok_or("no human reward for this task")?;
     let mut reference = RewardOutput::default();
     native.compute(&obs, ENVS, &mut reference)?;
 
     let mut components = Vec::new();
     if args.len() == 1 {
         let spec = (sdkre_tasks::entry(task)?.spec)();
-        let source = sdkre::native::human::source(task).ok_or("no human reward source")?;
+        let source =
+            sdkre::compiler::native::human::source(task).ok_or("no human reward source")?;
         let wasm = Compiler::new()?.compile(source, &Target::of(&spec))?.wasm;
         components.push(("human reward".to_string(), wasm));
     }

@@ -2,20 +2,19 @@
 //!
 //! # Embedding the sandboxed reward runtime
 //!
-//! A program of its own needs four things: a [`sandbox::Sandbox`] (one engine per process), a
-//! [`sandbox::RewardPlugin`] loaded from component bytes (or a path) under
-//! [`sandbox::SandboxLimits`] and checked against the task's layout, one
-//! [`sandbox::RewardInstance`] per thread, and a caller-owned [`reward::RewardOutput`] that each
-//! call fills with the totals and unit values. Failures are typed [`reward::RewardError`]s with a
-//! category; a trapped instance makes a fresh store for its next call.
+//! A program of its own needs four things: a [`Sandbox`] (one engine per process), a
+//! [`RewardPlugin`] loaded from component bytes (or a path) under [`SandboxLimits`] and checked
+//! against the task's layout, one [`RewardInstance`] per thread, and a caller-owned
+//! [`RewardOutput`] that each call fills with the totals and unit values. Failures are typed
+//! [`RewardError`]s with a category; a trapped instance makes a fresh store for its next call.
 //!
 //! ```
-//! use sdkre::compile::{Compiler, Target};
+//! use sdkre::compiler::{Compiler, Target};
 //! use sdkre::reward::{RewardFn, RewardOutput};
 //! use sdkre::sandbox::{Sandbox, SandboxLimits};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let spec = (sdkre_tasks::entry("cart-pole")?.spec)();
-//! let source = sdkre::native::human::source("cart-pole").unwrap();
+//! let source = sdkre::compiler::native::human::source("cart-pole").unwrap();
 //! let wasm = Compiler::new()?.compile(source, &Target::of(&spec))?.wasm; // or std::fs::read("r.wasm")
 //!
 //! let plugin = Sandbox::new()?.load(&wasm, SandboxLimits::default())?;
@@ -37,26 +36,33 @@
 //! ```
 //!
 //! `host/examples/embed.rs` is the same as a whole program, calling one plugin from two threads.
+//!
+//! # Parts
+//!
+//! | module | owns |
+//! |---|---|
+//! | [`reward`] | the contract every reward meets wherever it runs: [`RewardFn`], outputs, errors, unit names |
+//! | [`sandbox`] | the only wasmtime user: engine, limits, linking, traps, reward and unit plugins |
+//! | [`compiler`] | untrusted text → component: reply unwrapping, validation, the rustc jail, SDK, cache |
+//! | [`trainer`] | PPO on a task with any [`RewardFn`], and its training log |
+//! | [`core`] | SD-KRE's pure parts: decoupling, unit scoring, the knowledge base |
+//! | [`proposers`] | where candidates come from: the offline proposer, the LLM client, prompts |
+//! | [`evolve`] | the SD-KRE loop as named stages, its run directory and resume |
+//! | [`share`] | rewards as they travel: opening any reward, unit plugins, compositions |
+//! | [`util`] | atomic file writes, hashing, a comment-aware source scanner, config files |
 
-pub mod atomic;
-pub mod compile;
-pub mod decouple;
+pub mod compiler;
+pub mod core;
 pub mod evolve;
-mod fuzz;
-mod hash;
-mod jail;
-pub mod kb;
-pub mod llm;
-pub mod native;
-pub mod ppo;
-pub mod prompt;
-pub mod propose;
+pub mod proposers;
 pub mod reward;
-pub mod rewards;
 pub mod sandbox;
-mod scan;
-pub mod score;
-pub mod source;
-pub mod toolchain;
-pub mod units;
-pub mod validate;
+pub mod share;
+pub mod trainer;
+pub mod util;
+
+#[cfg(test)]
+mod proptests;
+
+pub use reward::{RewardError, RewardFn, RewardOutput};
+pub use sandbox::{RewardInstance, RewardPlugin, Sandbox, SandboxLimits};

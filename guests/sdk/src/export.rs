@@ -33,9 +33,6 @@ pub use unit_bindings::sdkre::reward::types::UnitInfo;
 pub use reward_bindings::Guest as RewardGuest;
 pub use reward_bindings::sdkre::reward::types::{RewardBatch, RewardInfo};
 
-/// Version of the WIT contract this SDK exports (`reward-info.abi-version`).
-pub const ABI_VERSION: u32 = 1;
-
 /// Exports a per-environment reward as the `reward` world.
 ///
 /// ```ignore

@@ -31,6 +31,7 @@
 extern crate self as sdkre_sdk;
 
 mod batch;
+mod contract;
 mod dict;
 pub mod math;
 pub mod obs;
@@ -39,13 +40,13 @@ pub mod obs;
 mod export;
 
 pub use batch::{RewardObs, compute_batch};
+pub use contract::{ABI_VERSION, MAX_UNIT_NAME_LEN, is_valid_unit_name};
 pub use dict::{MAX_UNITS, RewDict};
 pub use math::{Quat, Vec3};
 
 #[cfg(target_arch = "wasm32")]
 pub use export::{
-    ABI_VERSION, RewardBatch, RewardGuest, RewardInfo, UnitGuest, UnitInfo, reward_bindings,
-    unit_bindings,
+    RewardBatch, RewardGuest, RewardInfo, UnitGuest, UnitInfo, reward_bindings, unit_bindings,
 };
 
 /// Everything a reward source sees without a `use`.

@@ -1,0 +1,59 @@
+//! `sdkre build`: validate and compile a reward source into a component.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde_json::json;
+
+use super::common::{Failure, Outcome, compiler, print_json, read_text, spec_of};
+use sdkre::compiler::Target;
+
+/// Arguments of `sdkre build`.
+#[derive(Args)]
+pub struct BuildArgs {
+    /// Reward source file (or an LLM reply holding a fenced block).
+    source: PathBuf,
+    /// Task the reward is for.
+    #[arg(long)]
+    task: String,
+    /// Where to write the component.
+    #[arg(short, long)]
+    out: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `sdkre build`.
+pub fn run(a: BuildArgs) -> Outcome {
+    build(&a.source, &a.task, &a.out, a.json)
+}
+
+fn build(source: &Path, task: &str, out: &Path, json: bool) -> Outcome {
+    let spec = spec_of(task)?;
+    let text = read_text(source)?;
+    let c = compiler().map_err(|e| Failure::work(e.category(), e))?;
+    let compiled = c
+        .compile_text(&text, &Target::of(&spec))
+        .map_err(|e| Failure::work(e.category(), e))?;
+    sdkre::util::atomic::write(out, &compiled.wasm)
+        .map_err(|e| Failure::work("io", format!("cannot write {}: {e}", out.display())))?;
+    if json {
+        print_json(
+            &json!({"out": out, "bytes": compiled.wasm.len(), "units": compiled.units, "cached": compiled.cached, "rustc_secs": compiled.rustc_time.as_secs_f64(), "key": compiled.key}),
+        );
+    } else {
+        let how = if compiled.cached {
+            "from cache".to_string()
+        } else {
+            format!("rustc {:.2} s", compiled.rustc_time.as_secs_f64())
+        };
+        println!(
+            "built {} ({} bytes, {how}) for {task}; units: {}",
+            out.display(),
+            compiled.wasm.len(),
+            compiled.units.join(", ")
+        );
+    }
+    Ok(())
+}

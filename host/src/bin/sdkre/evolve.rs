@@ -1,0 +1,349 @@
+//! `sdkre evolve`: the SD-KRE loop with progress bars and an end-of-run table.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use clap::Args;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use sdkre::evolve::{Event, EvolveConfig, Mode, ProposerKind, Run, Summary};
+use sdkre::proposers::{Offline, Proposer};
+
+use super::common::{Failure, Outcome};
+
+/// Arguments of `sdkre evolve`.
+#[derive(Args)]
+pub struct EvolveArgs {
+    /// Task.
+    #[arg(long, required_unless_present = "resume")]
+    task: Option<String>,
+    /// Resume the run in this directory (every other flag is taken from its config.json).
+    #[arg(long, conflicts_with_all = ["task", "config"])]
+    resume: Option<PathBuf>,
+    /// Iterations N (paper default 5).
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Candidates per iteration K (paper default 16).
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Units retrieved into each prompt (paper default 3).
+    #[arg(long)]
+    k_unit: Option<usize>,
+    /// Who writes candidates.
+    #[arg(long, value_enum)]
+    proposer: Option<ProposerKind>,
+    /// Method: SD-KRE, or the Eureka, Text2Reward or human baselines.
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// Ablation: keep whole rewards instead of decoupled units.
+    #[arg(long)]
+    no_decouple: bool,
+    /// Ablation: drop a score dimension (s1..s4); repeatable.
+    #[arg(long = "drop-score", value_parser = sdkre::evolve::parse_dim)]
+    drop_score: Vec<sdkre::core::score::Dim>,
+    /// Ablation: forget units after each iteration.
+    #[arg(long)]
+    no_kb: bool,
+    /// Env-steps of training per candidate.
+    #[arg(long)]
+    train_steps: Option<u64>,
+    /// Environments per candidate.
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Candidates trained at once (default: one per core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Seed of the proposer and of training.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// With `--mode human`: train this reward instead of the task's human reward (a source, a
+    /// component, or a composition from `sdkre compose`).
+    #[arg(long)]
+    reward: Option<PathBuf>,
+    /// Start from the records of this knowledge base file (it is read, not changed).
+    #[arg(long)]
+    kb: Option<PathBuf>,
+    /// A TOML or JSON EvolveConfig (flags override it).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// LLM model (or SDKRE_LLM_MODEL).
+    #[arg(long)]
+    model: Option<String>,
+    /// LLM base URL up to /v1 (or SDKRE_LLM_BASE_URL).
+    #[arg(long)]
+    base_url: Option<String>,
+    /// Run directory (default: runs/evolve-TASK-TIMESTAMP).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
+    let mut c: EvolveConfig = match &a.config {
+        Some(p) => sdkre::util::config::load(p).map_err(|e| Failure::work(e.category(), e))?,
+        None => EvolveConfig::default(),
+    };
+    if let Some(t) = &a.task {
+        c.task = t.clone();
+    }
+    sdkre_tasks::entry(&c.task).map_err(Failure::usage)?;
+    macro_rules! set {
+        ($field:expr, $v:expr) => {
+            if let Some(v) = $v.clone() {
+                $field = v;
+            }
+        };
+    }
+    set!(c.iterations, a.iterations);
+    set!(c.samples, a.samples);
+    set!(c.k_unit, a.k_unit);
+    set!(c.proposer, a.proposer);
+    set!(c.mode, a.mode);
+    set!(c.train.steps, a.train_steps);
+    set!(c.train.envs, a.envs);
+    set!(c.jobs, a.jobs);
+    if let Some(s) = a.seed {
+        c.seed = s;
+        c.train.seed = s;
+    }
+    if a.no_decouple {
+        c.decouple = false;
+    }
+    if a.no_kb {
+        c.use_kb = false;
+    }
+    if !a.drop_score.is_empty() {
+        c.score.drop = a.drop_score.clone();
+    }
+    if a.kb.is_some() {
+        c.kb_seed = a.kb.clone();
+    }
+    if let Some(r) = &a.reward {
+        if c.mode != Mode::Human {
+            return Err(Failure::usage(
+                "--reward is the baseline of `--mode human`; other modes propose their own rewards",
+            ));
+        }
+        c.baseline =
+            Some(std::fs::canonicalize(r).map_err(|e| {
+                Failure::work("input", format!("cannot read {}: {e}", r.display()))
+            })?);
+    }
+    c.llm = c.llm.from_env();
+    set!(c.llm.model, a.model);
+    set!(c.llm.base_url, a.base_url);
+    c.check().map_err(Failure::usage)?;
+    Ok(c)
+}
+
+fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
+    Ok(match c.proposer {
+        // The human baseline proposes nothing; no endpoint is needed for it.
+        _ if c.mode == Mode::Human => Box::new(Offline::new(c.seed)),
+        ProposerKind::Offline => Box::new(Offline::new(c.seed)),
+        ProposerKind::Llm => Box::new(
+            sdkre::proposers::llm::Llm::new(c.llm.clone()).map_err(|e| Failure::work("llm", e))?,
+        ),
+    })
+}
+
+/// Runs `sdkre evolve`.
+pub fn run(a: EvolveArgs) -> Outcome {
+    let (run, mut proposer) = match &a.resume {
+        Some(dir) => {
+            let others = a.iterations.is_some()
+                || a.samples.is_some()
+                || a.k_unit.is_some()
+                || a.proposer.is_some()
+                || a.mode.is_some()
+                || a.no_decouple
+                || !a.drop_score.is_empty()
+                || a.no_kb
+                || a.train_steps.is_some()
+                || a.envs.is_some()
+                || a.jobs.is_some()
+                || a.seed.is_some()
+                || a.kb.is_some()
+                || a.reward.is_some()
+                || a.model.is_some()
+                || a.base_url.is_some()
+                || a.out.is_some();
+            if others {
+                return Err(Failure::usage(format!(
+                    "--resume takes no other flags: the run continues with the settings in {}",
+                    dir.join("config.json").display()
+                )));
+            }
+            let run = Run::open(dir).map_err(failure)?;
+            let proposer = proposer_for(&run.config)?;
+            (run, proposer)
+        }
+        None => {
+            let c = config_from(&a)?;
+            // The proposer first: a run that cannot propose leaves no directory behind.
+            let proposer = proposer_for(&c)?;
+            let out = a.out.clone().unwrap_or_else(|| {
+                PathBuf::from(format!("runs/evolve-{}-{}", c.task, sdkre::core::kb::now()))
+            });
+            (Run::create(&out, c).map_err(failure)?, proposer)
+        }
+    };
+    let c = run.config.clone();
+    let who = if c.mode == Mode::Human {
+        match &c.baseline {
+            Some(p) => format!("none: the baseline {} is trained K times", p.display()),
+            None => "none: the task's human reward is trained K times".to_string(),
+        }
+    } else {
+        proposer.describe()
+    };
+    eprintln!(
+        "sdkre evolve: {} on {}, {} iteration(s) x {} candidate(s), {} env-steps each",
+        format!("{:?}", c.mode).to_lowercase(),
+        c.task,
+        c.iterations,
+        c.samples,
+        c.train.iterations() * c.train.ppo.batch_steps as u64
+    );
+    eprintln!("proposer: {who}");
+    eprintln!("run directory: {}", run.dir.display());
+
+    let multi = MultiProgress::new();
+    let style = |t: &str| {
+        ProgressStyle::with_template(t)
+            .expect("template")
+            .progress_chars("=> ")
+    };
+    let iters = multi.add(ProgressBar::new(c.iterations as u64));
+    iters.set_style(style("iterations [{bar:20}] {pos}/{len} {msg}"));
+    let cands = multi.add(ProgressBar::new(c.samples as u64));
+    cands.set_style(style("candidates [{bar:20}] {pos}/{len} {msg}"));
+    let training: Mutex<std::collections::BTreeMap<u32, ProgressBar>> =
+        Mutex::new(Default::default());
+    let best = Mutex::new(f64::NEG_INFINITY);
+    let on_event = |e: Event<'_>| match e {
+        Event::Iteration {
+            iteration, done, ..
+        } => {
+            iters.set_position(iteration as u64 - 1);
+            cands.set_position(done as u64);
+        }
+        Event::Training {
+            candidate,
+            iterations,
+        } => {
+            let b = multi.add(ProgressBar::new(iterations));
+            b.set_style(style("  training #{prefix} [{bar:20}] {pos}/{len} {msg}"));
+            b.set_prefix(candidate.to_string());
+            training.lock().expect("lock").insert(candidate, b);
+        }
+        Event::TrainStep { candidate, tps } => {
+            if let Some(b) = training.lock().expect("lock").get(&candidate) {
+                b.inc(1);
+                b.set_message(format!("TPS {tps:.1}"));
+            }
+        }
+        Event::Candidate(r) => {
+            if let Some(b) = training.lock().expect("lock").remove(&r.index) {
+                b.finish_and_clear();
+                multi.remove(&b);
+            }
+            cands.inc(1);
+            let mut bst = best.lock().expect("lock");
+            if let Some(f) = r.fitness {
+                *bst = bst.max(f);
+            }
+            let line = match (&r.fitness, &r.error) {
+                (Some(f), _) => format!(
+                    "candidate {:>2}: TPS {f:>8.2}, {} unit(s)",
+                    r.index,
+                    r.units.len()
+                ),
+                (None, Some(e)) => format!(
+                    "candidate {:>2}: failed at {} with error[{}]: {}",
+                    r.index,
+                    e.stage,
+                    e.category,
+                    e.message.lines().next().unwrap_or("")
+                ),
+                _ => format!("candidate {:>2}: no result", r.index),
+            };
+            multi.suspend(|| eprintln!("{line}"));
+            cands.set_message(format!("best TPS {:.2}", *bst));
+        }
+        Event::IterationDone(rec) => {
+            iters.inc(1);
+            iters.set_message(format!(
+                "best TPS {}",
+                rec.best_tps
+                    .map(|b| format!("{b:.2}"))
+                    .unwrap_or("-".into())
+            ));
+            cands.set_position(0);
+        }
+    };
+    let summary = run.run(proposer.as_mut(), &on_event);
+    iters.finish_and_clear();
+    cands.finish_and_clear();
+    let summary = summary.map_err(|e| {
+        Failure::work(
+            e.category(),
+            format!(
+                "{e}\nthe run so far is kept; continue it with `sdkre evolve --resume {}`",
+                run.dir.display()
+            ),
+        )
+    })?;
+    print_summary(&summary, &run.dir);
+    Ok(())
+}
+
+fn print_summary(s: &Summary, dir: &std::path::Path) {
+    println!(
+        "\n{:>4} {:>10} {:>10} {:>4} {:>6}  {:>8} {:>8} {:>8} {:>8} {:>7}  {:>5}",
+        "iter",
+        "best TPS",
+        "mean TPS",
+        "ok",
+        "failed",
+        "propose",
+        "compile",
+        "train",
+        "score",
+        "kb",
+        "units"
+    );
+    for r in &s.per_iteration {
+        let f = |v: Option<f64>| v.map(|v| format!("{v:.2}")).unwrap_or("-".into());
+        println!(
+            "{:>4} {:>10} {:>10} {:>4} {:>6}  {:>7.2}s {:>7.2}s {:>7.1}s {:>6.1}ms {:>5.1}ms  {:>5}",
+            r.iteration,
+            f(r.best_tps),
+            f(r.mean_tps),
+            r.ok,
+            r.failed,
+            r.times.propose,
+            r.times.compile,
+            r.times.train,
+            r.times.score * 1e3,
+            r.times.kb * 1e3,
+            r.kb_records
+        );
+    }
+    match (&s.best_tps, &s.best_reward, &s.best_at) {
+        (Some(b), Some(p), Some((i, j))) => println!(
+            "\nbest TPS {b:.2} (iteration {i}, candidate {j}); best reward: {}",
+            p.display()
+        ),
+        _ => println!("\nno candidate trained successfully"),
+    }
+    println!(
+        "summary: {}; knowledge base: {}",
+        dir.join("summary.json").display(),
+        dir.join("kb.json").display()
+    );
+}
+
+fn failure(e: sdkre::evolve::EvolveError) -> Failure {
+    let category = e.category().to_string();
+    Failure::work(&category, e)
+}

@@ -1,0 +1,108 @@
+//! `sdkre`: the command-line face of the library. Every failure prints one line
+//! `error[CATEGORY]: message` first, then detail; exit status 1 for a failure of the work, 2 for
+//! bad usage. One file per command; `common.rs` holds what they share.
+
+mod build;
+mod common;
+mod compose;
+mod decouple;
+mod eval;
+mod evolve;
+mod kb;
+mod play;
+mod score;
+mod task;
+mod train;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use common::Outcome;
+
+#[derive(Parser)]
+#[command(
+    name = "sdkre",
+    version,
+    about = "Reward design by SD-KRE, with every reward run in a WebAssembly sandbox"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the tasks or show one: its observation view, layout and LLM context.
+    #[command(subcommand)]
+    Task(task::TaskCmd),
+    /// Validate and compile a reward source into a `reward` component.
+    Build(build::BuildArgs),
+    /// Run a reward in the sandbox on rollouts with random actions and summarise its units.
+    Eval(eval::EvalArgs),
+    /// Extract a reward's structural units (the paper's three-stage decoupling).
+    Decouple(decouple::DecoupleArgs),
+    /// Score every unit of a training log on the four SD-KRE dimensions.
+    Score(score::ScoreArgs),
+    /// Inspect and maintain a knowledge base.
+    #[command(subcommand)]
+    Kb(kb::KbCmd),
+    /// Train a PPO policy on a task with a sandboxed reward.
+    Train(train::TrainArgs),
+    /// Evaluate a trained policy.
+    Play(play::PlayArgs),
+    /// Run the SD-KRE loop: propose, decouple, compile, train, score, remember, repeat.
+    Evolve(evolve::EvolveArgs),
+    /// Compose a reward from unit plugins (`kb export-unit`), usable wherever a reward is.
+    Compose(compose::ComposeArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            if code == 2 {
+                let text = e.to_string();
+                let first = text
+                    .lines()
+                    .next()
+                    .unwrap_or("")
+                    .trim_start_matches("error: ")
+                    .to_string();
+                eprintln!("error[usage]: {first}");
+                for line in text.lines().skip(1) {
+                    eprintln!("{line}");
+                }
+            } else {
+                let _ = e.print();
+            }
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error[{}]: {}", f.category, f.message);
+            if !f.detail.trim().is_empty() {
+                eprintln!("{}", f.detail.trim_end());
+            }
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn run(command: Command) -> Outcome {
+    match command {
+        Command::Task(t) => task::run(t),
+        Command::Build(a) => build::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Decouple(a) => decouple::run(a),
+        Command::Score(a) => score::run(a),
+        Command::Kb(k) => kb::run(k),
+        Command::Train(a) => train::run(a),
+        Command::Play(a) => play::run(a),
+        Command::Evolve(a) => evolve::run(a),
+        Command::Compose(a) => compose::run(a),
+    }
+}

@@ -1,0 +1,96 @@
+//! `sdkre task list|show`: the tasks, their observation views, layouts and LLM context.
+
+use clap::Subcommand;
+use serde_json::json;
+
+use super::common::{Outcome, print_json, spec_of};
+
+#[derive(Subcommand)]
+pub enum TaskCmd {
+    /// The tasks, one per line.
+    List {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// One task: its description, actions, and the `Obs` view reward code sees.
+    Show {
+        /// Task identifier.
+        task: String,
+        /// Only the `Obs` view (Rust).
+        #[arg(long)]
+        view: bool,
+        /// Only the flat row layout (offsets, widths) for other component toolchains.
+        #[arg(long)]
+        layout: bool,
+        /// Only the text given to a language model as environment code.
+        #[arg(long)]
+        context: bool,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Runs `sdkre task`.
+pub fn run(t: TaskCmd) -> Outcome {
+    match t {
+        TaskCmd::List { json } => {
+            if json {
+                let list: Vec<_> = sdkre_tasks::TASKS
+                    .iter()
+                    .map(|e| {
+                        let s = (e.spec)();
+                        json!({"name": s.name, "description": s.description, "obs_width": s.obs_width(), "act_dim": s.act_dim, "row_width": s.row_width()})
+                    })
+                    .collect();
+                print_json(&json!(list));
+            } else {
+                for e in sdkre_tasks::TASKS {
+                    let s = (e.spec)();
+                    println!(
+                        "{:<14} obs {:>2}  act {:>2}  {}",
+                        s.name,
+                        s.obs_width(),
+                        s.act_dim,
+                        s.description
+                    );
+                }
+            }
+            Ok(())
+        }
+        TaskCmd::Show {
+            task,
+            view,
+            layout,
+            context,
+            json,
+        } => {
+            let s = spec_of(&task)?;
+            if json {
+                let l = s.layout();
+                let fields: Vec<_> = l
+                    .fields
+                    .iter()
+                    .map(|p| json!({"name": p.field.name, "offset": p.offset, "width": p.field.width, "kind": format!("{:?}", p.field.kind).to_lowercase(), "unit": p.field.unit, "doc": p.field.doc}))
+                    .collect();
+                print_json(&json!({
+                    "name": s.name, "description": s.description, "act_dim": s.act_dim, "act_doc": s.act_doc,
+                    "max_episode_steps": s.max_episode_steps, "control_dt": s.control_dt, "tps": s.tps_doc,
+                    "layout_hash": l.hash, "row_width": l.row_width, "fields": fields, "obs_view": s.obs_view(),
+                }));
+            } else if view {
+                print!("{}", s.obs_view());
+            } else if layout {
+                print!("{}", s.layout_text());
+            } else if context {
+                print!("{}", s.context());
+            } else {
+                println!("{}: {}", s.name, s.description);
+                println!("TPS: {}\n", s.tps_doc);
+                print!("{}", s.context());
+            }
+            Ok(())
+        }
+    }
+}

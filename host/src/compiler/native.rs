@@ -1,0 +1,130 @@
+//! Native builds of reward sources: the same source as the sandboxed component, compiled into
+//! this binary against the SDK's native `Obs` views. They are the reference the sandbox is
+//! checked against and the baseline of the benchmarks; only trusted sources (the human rewards
+//! in `guests/human/`) are built this way.
+
+use sdkre_sdk::{RewDict, RewardObs, compute_batch};
+
+use crate::reward::{RewardError, RewardFn, RewardOutput, check_output};
+
+/// A reward function compiled natively. `F` is the function's own type, so the per-env call is
+/// inlined into the batch loop just as it is inside a component.
+pub struct NativeReward<O: RewardObs, F = fn(&O) -> (f32, RewDict)> {
+    f: F,
+    _obs: std::marker::PhantomData<fn(&O)>,
+    units: Vec<String>,
+    names: Vec<&'static str>,
+    total: Vec<f32>,
+    values: Vec<f32>,
+}
+
+impl<O: RewardObs, F: Fn(&O) -> (f32, RewDict)> NativeReward<O, F> {
+    /// A native reward with its declared unit names (as the validator finds them in its source).
+    pub fn new(f: F, units: &[String]) -> NativeReward<O, F> {
+        let names = units
+            .iter()
+            .map(|u| &*Box::leak(u.clone().into_boxed_str()))
+            .collect();
+        NativeReward {
+            f,
+            _obs: std::marker::PhantomData,
+            units: units.to_vec(),
+            names,
+            total: Vec::new(),
+            values: Vec::new(),
+        }
+    }
+}
+
+impl<O: RewardObs, F: Fn(&O) -> (f32, RewDict)> RewardFn for NativeReward<O, F> {
+    fn units(&self) -> &[String] {
+        &self.units
+    }
+
+    fn row_width(&self) -> usize {
+        O::WIDTH
+    }
+
+    fn compute(
+        &mut self,
+        obs: &[f32],
+        n_envs: usize,
+        out: &mut RewardOutput,
+    ) -> Result<(), RewardError> {
+        compute_batch::<O, _>(
+            &self.f,
+            &self.names,
+            obs,
+            n_envs,
+            &mut self.total,
+            &mut self.values,
+        )
+        .map_err(|message| RewardError::Shape { message })?;
+        check_output(&self.units, n_envs, &self.total, &self.values)?;
+        out.n_envs = n_envs;
+        std::mem::swap(&mut out.total, &mut self.total);
+        std::mem::swap(&mut out.units, &mut self.values);
+        Ok(())
+    }
+}
+
+macro_rules! human {
+    ($module:ident, $task:literal, $file:literal) => {
+        /// The human-designed reward of the task, built natively.
+        #[allow(missing_docs)]
+        pub mod $module {
+            #[allow(unused_imports)]
+            use sdkre_sdk::obs::$module::Obs;
+            #[allow(unused_imports)]
+            use sdkre_sdk::prelude::*;
+            /// The task.
+            pub const TASK: &str = $task;
+            /// The source, as compiled into components.
+            pub const SOURCE: &str = include_str!($file);
+            include!($file);
+        }
+    };
+}
+
+/// The human-designed rewards of `guests/human/`, built natively.
+pub mod human {
+    human!(cart_pole, "cart-pole", "../../../guests/human/cart_pole.rs");
+    human!(
+        ball_balance,
+        "ball-balance",
+        "../../../guests/human/ball_balance.rs"
+    );
+    human!(
+        quadcopter,
+        "quadcopter",
+        "../../../guests/human/quadcopter.rs"
+    );
+
+    /// (task, source) of every human reward.
+    pub const SOURCES: &[(&str, &str)] = &[
+        (cart_pole::TASK, cart_pole::SOURCE),
+        (ball_balance::TASK, ball_balance::SOURCE),
+        (quadcopter::TASK, quadcopter::SOURCE),
+    ];
+
+    /// The source of a task's human reward.
+    pub fn source(task: &str) -> Option<&'static str> {
+        SOURCES.iter().find(|(t, _)| *t == task).map(|(_, s)| *s)
+    }
+
+    /// The native build of a task's human reward.
+    pub fn native(task: &str) -> Option<Box<dyn crate::reward::RewardFn + Send>> {
+        let units = crate::compiler::validate::validate(source(task)?)
+            .ok()?
+            .units;
+        Some(match task {
+            "cart-pole" => Box::new(super::NativeReward::new(cart_pole::compute_reward, &units)),
+            "ball-balance" => Box::new(super::NativeReward::new(
+                ball_balance::compute_reward,
+                &units,
+            )),
+            "quadcopter" => Box::new(super::NativeReward::new(quadcopter::compute_reward, &units)),
+            _ => return None,
+        })
+    }
+}

@@ -1,0 +1,165 @@
+//! The validator's rules, one case each.
+
+use super::*;
+
+const GOOD: &str = r#"
+/// Ball-balance reward after IsaacGymEnvs.
+const VEL_WEIGHT: f32 = 0.05;
+
+fn dist(o: &Obs) -> f32 {
+    (o.ball_pos - o.target_pos).norm()
+}
+
+pub fn compute_reward(o: &Obs) -> (f32, RewDict) {
+    let d = dist(o);
+    let scale = |x: f32| x * 2.0;
+    let v = vec![1.0f32, 2.0];
+    let distance_reward = (-d / 0.5).exp() + scale(0.0) * v[0];
+    let velocity_penalty = -VEL_WEIGHT * o.ball_vel.norm_squared();
+    assert!(d >= 0.0, "distance {d} must be non-negative");
+    if matches!(d, x if x > 100.0) {
+        return (0.0, rew_dict! { "distance_reward" => 0.0 });
+    }
+    let total = distance_reward + velocity_penalty + std::f32::consts::PI * 0.0;
+    (total, rew_dict! { "distance_reward" => distance_reward, "velocity_penalty" => velocity_penalty, })
+}
+"#;
+
+fn rules(src: &str) -> Vec<&'static str> {
+    match validate(src) {
+        Ok(_) => Vec::new(),
+        Err(r) => r.violations.iter().map(|v| v.rule).collect(),
+    }
+}
+
+fn wrap(body: &str) -> String {
+    format!(
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n{body}\n(0.0, rew_dict!{{}})\n}}\n"
+    )
+}
+
+#[test]
+fn good_reward_passes_with_units_in_order() {
+    let v = validate(GOOD).unwrap();
+    assert_eq!(v.units, vec!["distance_reward", "velocity_penalty"]);
+}
+
+#[test]
+fn each_rule_is_refused_with_its_name() {
+    let cases: &[(&str, &str)] = &[
+        ("unsafe", "let x = unsafe { 1.0 };"),
+        ("attribute", "#[allow(unused)] let x = 1.0;"),
+        ("include", "let s = include_str!(\"/etc/passwd\");"),
+        ("include", "let s = include_bytes!(\"x\");"),
+        ("env", "let s = env!(\"HOME\");"),
+        ("env", "let s = option_env!(\"HOME\");"),
+        ("asm", "asm!(\"nop\");"),
+        ("macro", "println!(\"hi\");"),
+        ("macro", "let x = concat!(\"a\", \"b\");"),
+        ("host-path", "let f = std::fs::read(\"/etc/passwd\");"),
+        ("host-path", "let f = ::std::fs::read(\"/etc/passwd\");"),
+        ("host-path", "let v = std::env::var(\"HOME\");"),
+        ("host-path", "std::process::exit(0);"),
+        ("host-path", "let t = std::time::Instant::now();"),
+        (
+            "host-path",
+            "let s = std::net::TcpStream::connect(\"1.1.1.1:80\");",
+        ),
+        ("host-path", "std::thread::spawn(|| ());"),
+        ("host-path", "let x: f32 = core::mem::transmute(1u32);"),
+        ("host-path", "let p = std::ptr::null::<u8>();"),
+        ("host-path", "let _ = std::io::stdout();"),
+        ("host-path", "let _ = crate::compute_reward;"),
+        ("mod", "mod inner {}"),
+        ("extern", "extern \"C\" { fn getpid() -> i32; }"),
+        ("extern", "extern \"C\" fn f() {}"),
+        ("use", "use std::fs::File;"),
+        ("static-mut", "static mut X: f32 = 0.0;"),
+        ("item", "static BIG: [u8; 4] = [0; 4];"),
+        ("item", "struct S;"),
+        ("macro", "macro_rules! m { () => {} }"),
+        ("host-path", "let v = vec![std::fs::read(\"x\")];"),
+        ("unsafe", "let v = vec![unsafe { 1 }; 3];"),
+        ("unsafe", "let ok = matches!(1, x if unsafe { true });"),
+        ("unsafe", "assert!(unsafe { true }, \"m\");"),
+        (
+            "host-path",
+            "let d = rew_dict! { \"a\" => std::env::args().count() as f32 };",
+        ),
+        (
+            "rew-dict",
+            "let d = rew_dict! { \"a\" => 1.0, \"a\" => 2.0 };",
+        ),
+        ("rew-dict", "let d = rew_dict! { \"bad name\" => 1.0 };"),
+        ("macro", "let d = rew_dict! { name => 1.0 };"),
+        ("unsafe", "fn g() { let f: unsafe fn() = g; }"),
+        (
+            "attribute",
+            "#[doc = include_str!(\"/etc/passwd\")] fn g() {}",
+        ),
+    ];
+    for (rule, body) in cases {
+        let src = wrap(body);
+        let got = rules(&src);
+        assert!(
+            got.contains(rule),
+            "expected rule {rule} for {body:?}, got {got:?}"
+        );
+    }
+}
+
+#[test]
+fn violations_carry_source_positions() {
+    let src = "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let x = unsafe { 1.0 };\n    (x, rew_dict!{})\n}\n";
+    let r = validate(src).unwrap_err();
+    assert_eq!(r.violations[0].rule, "unsafe");
+    assert_eq!((r.violations[0].line, r.violations[0].column), (2, 13));
+    assert!(r.to_string().starts_with("2:13: [unsafe]"), "{r}");
+}
+
+#[test]
+fn signature_is_checked() {
+    assert_eq!(rules("fn helper() {}"), vec!["signature"]);
+    assert_eq!(
+        rules("fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+        vec!["signature"]
+    );
+    assert_eq!(
+        rules("pub fn compute_reward(o: Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+        vec!["signature"]
+    );
+    assert_eq!(
+        rules("pub fn compute_reward(o: &Obs) -> f32 { 0.0 }"),
+        vec!["signature"]
+    );
+    assert_eq!(
+        rules("pub fn compute_reward<T>(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }"),
+        vec!["signature"]
+    );
+}
+
+#[test]
+fn doc_comments_and_prelude_uses_are_fine() {
+    let src = "//! top\nuse sdkre_sdk::prelude::*;\nuse std::f32::consts::{PI, E};\n/// doc\n"
+        .to_string()
+        + &wrap("let a = PI + E;");
+    assert!(validate(&src).is_ok(), "{:?}", validate(&src));
+}
+
+#[test]
+fn parse_errors_and_size_are_reported() {
+    let r = validate("pub fn compute_reward(o: &Obs) -> (f32, RewDict) {").unwrap_err();
+    assert_eq!(r.first_rule(), "parse");
+    let big = "//".to_string() + &"x".repeat(MAX_SOURCE_BYTES);
+    assert_eq!(validate(&big).unwrap_err().first_rule(), "size");
+}
+
+#[test]
+fn too_many_units_are_refused() {
+    let entries: Vec<String> = (0..17).map(|i| format!("\"u{i}\" => 0.0")).collect();
+    let src = format!(
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{ (0.0, rew_dict!{{ {} }}) }}",
+        entries.join(", ")
+    );
+    assert_eq!(rules(&src), vec!["rew-dict"]);
+}

@@ -1,0 +1,260 @@
+//! Stage 3 of an iteration, once per candidate: decouple → compile → train → score. Every way a
+//! candidate can fail is recorded in its `result.json` with its stage and category, and the
+//! loop goes on; a reward that trains but cannot be decoupled keeps its fitness and says why it
+//! has no scored units.
+
+use std::path::Path;
+use std::time::Instant;
+
+use super::dir::{cand_dir, write_bytes, write_json};
+use super::propose::Reply;
+use super::{
+    CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, StageTimes,
+};
+use crate::compiler::{Compiler, Target};
+use crate::core::decouple::Decoupled;
+use crate::core::score::LogRow;
+use crate::reward::RewardFn;
+use crate::sandbox::Sandbox;
+use crate::trainer::RunFiles;
+
+/// What a candidate's reward is, ready to train.
+struct Ready {
+    /// Its source (empty for a baseline component or composition).
+    code: String,
+    /// Its units, when it was decoupled.
+    decoupled: Option<Decoupled>,
+    /// The reward to call.
+    reward: Box<dyn RewardFn + Send>,
+}
+
+fn error(stage: &str, category: &str, message: impl ToString) -> CandidateError {
+    CandidateError {
+        stage: stage.into(),
+        category: category.into(),
+        message: message.to_string(),
+    }
+}
+
+impl Run {
+    /// Candidate `j` of iteration `i` from its reply: its result, written to `result.json`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn candidate_stage(
+        &self,
+        i: u32,
+        j: u32,
+        reply: Reply,
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<CandidateResult, EvolveError> {
+        let cdir = cand_dir(&self.dir, i, j);
+        let mut res = CandidateResult {
+            index: j,
+            fitness: None,
+            best_tps: None,
+            error: None,
+            units: Vec::new(),
+            decouple_stage: 0,
+            env_steps: 0,
+            times: StageTimes::default(),
+            warnings: Vec::new(),
+        };
+        let outcome = match reply {
+            Ok(reply) => match self.prepare(&cdir, &reply, target, compiler, sandbox, &mut res)? {
+                Ok(ready) => self.train_and_score(&cdir, j, ready, events, &mut res),
+                Err(e) => Err(e),
+            },
+            Err(e) => Err(e),
+        };
+        if let Err(e) = outcome {
+            res.error = Some(e);
+        }
+        write_json(&cdir.join("result.json"), &res)?;
+        Ok(res)
+    }
+
+    /// Decouple, validate, compile and load (or open the baseline component or composition).
+    /// The outer error stops the run (the run directory cannot be written); the inner one is the
+    /// candidate's.
+    fn prepare(
+        &self,
+        cdir: &Path,
+        reply: &str,
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+        res: &mut CandidateResult,
+    ) -> Result<Result<Ready, CandidateError>, EvolveError> {
+        let cfg = &self.config;
+        // The human baseline may be given as a component or a composition of unit plugins.
+        if let (Mode::Human, Some(p)) = (&cfg.mode, &cfg.baseline)
+            && p.extension().is_none_or(|e| e != "rs")
+        {
+            let t = Instant::now();
+            let opened = crate::share::open_reward(
+                &p.to_string_lossy(),
+                &cfg.task,
+                false,
+                sandbox,
+                || Ok(compiler.clone()),
+                cfg.limits.clone(),
+            );
+            res.times.compile = t.elapsed().as_secs_f64();
+            return Ok(opened
+                .map(|o| Ready {
+                    code: String::new(),
+                    decoupled: None,
+                    reward: o.into_fn(),
+                })
+                .map_err(|e| error("load", e.category(), e)));
+        }
+        let code = match crate::compiler::unwrap::extract_code(reply) {
+            Ok(c) => c,
+            Err(e) => return Ok(Err(error("extract", "extract", e))),
+        };
+        write_bytes(&cdir.join("reward.rs"), code.as_bytes())?;
+        let t = Instant::now();
+        let decoupled = if cfg.decouple {
+            match crate::core::decouple::decouple_source(&code) {
+                Ok(d) => Some(d),
+                Err(e) => {
+                    res.warnings.push(error(
+                        "decouple",
+                        "decouple",
+                        format!("the reward trains, but none of its units can be scored: {e}"),
+                    ));
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        res.times.decouple = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let compiled = compiler.compile(&code, target);
+        res.times.compile = t.elapsed().as_secs_f64();
+        let compiled = match compiled {
+            Ok(c) => c,
+            Err(e) => return Ok(Err(error("compile", e.category(), e))),
+        };
+        write_bytes(&cdir.join("reward.wasm"), &compiled.wasm)?;
+        Ok(sandbox
+            .load(&compiled.wasm, cfg.limits.clone())
+            .map(|plugin| Ready {
+                code,
+                decoupled,
+                reward: Box::new(plugin.instance()),
+            })
+            .map_err(|e| error("load", e.category(), e)))
+    }
+
+    /// Train PPO on the reward, take the fitness from the log, and score the units.
+    fn train_and_score(
+        &self,
+        cdir: &Path,
+        j: u32,
+        mut ready: Ready,
+        events: &(dyn Fn(Event<'_>) + Sync),
+        res: &mut CandidateResult,
+    ) -> Result<(), CandidateError> {
+        let cfg = &self.config;
+        let t = Instant::now();
+        let mut train_cfg = cfg.train.clone();
+        train_cfg.task = cfg.task.clone();
+        train_cfg.threads = 1;
+        if cfg.mode == Mode::Human {
+            train_cfg.seed = cfg.train.seed + j as u64;
+        }
+        events(Event::Training {
+            candidate: j,
+            iterations: train_cfg.iterations(),
+        });
+        let files = RunFiles {
+            dir: cdir.to_path_buf(),
+        };
+        let trained = crate::trainer::train(
+            &train_cfg,
+            ready.reward.as_mut(),
+            "reward.wasm",
+            Some(&files),
+            &mut |row| {
+                events(Event::TrainStep {
+                    candidate: j,
+                    tps: row.tps,
+                });
+            },
+        );
+        res.times.train = t.elapsed().as_secs_f64();
+        let report = trained.map_err(|e| error("train", e.category(), e))?;
+        res.fitness = Some(report.final_tps());
+        res.best_tps = Some(report.best_tps());
+        res.env_steps = report.log.last().map(|r| r.env_steps).unwrap_or(0);
+        let t = Instant::now();
+        let rows: Vec<LogRow> = report.log.iter().map(LogRow::from).collect();
+        res.units = self.score_units(&ready, &rows);
+        res.decouple_stage = ready.decoupled.as_ref().map_or(0, |d| d.stage);
+        res.times.score = t.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The scored units of a trained candidate: its decoupled units; for a baseline component
+    /// or composition, its reported units (scored, but without source they never reach the
+    /// knowledge base); without decoupling (the ablation), the whole reward as one unit whose
+    /// series is the total.
+    fn score_units(&self, ready: &Ready, rows: &[LogRow]) -> Vec<ScoredUnit> {
+        let cfg = &self.config;
+        let score = &cfg.score;
+        if let Some(d) = &ready.decoupled {
+            let scores = crate::core::score::score_log(rows, score);
+            return d
+                .units
+                .iter()
+                .filter_map(|u| {
+                    scores.get(&u.name).map(|s| ScoredUnit {
+                        name: u.name.clone(),
+                        expr: u.expr.clone(),
+                        snippet: u.snippet.clone(),
+                        score: *s,
+                    })
+                })
+                .collect();
+        }
+        if ready.code.is_empty() {
+            return crate::core::score::score_log(rows, score)
+                .into_iter()
+                .map(|(name, s)| ScoredUnit {
+                    name,
+                    expr: String::new(),
+                    snippet: String::new(),
+                    score: s,
+                })
+                .collect();
+        }
+        if cfg.decouple {
+            // Decoupling failed: recorded as a warning; there is nothing to score.
+            return Vec::new();
+        }
+        let p: Vec<f64> = rows.iter().map(|r| r.tps).collect();
+        let u: Vec<f64> = rows.iter().map(|r| r.total_reward).collect();
+        vec![ScoredUnit {
+            name: "reward".into(),
+            expr: "compute_reward(o).0".into(),
+            snippet: ready.code.clone(),
+            score: crate::core::score::score_series(&p, &u, &u, score),
+        }]
+    }
+}
+
+impl From<&crate::trainer::IterationLog> for LogRow {
+    fn from(r: &crate::trainer::IterationLog) -> LogRow {
+        LogRow {
+            iteration: r.iteration,
+            env_steps: r.env_steps,
+            tps: r.tps,
+            total_reward: r.total_reward,
+            units: r.units.clone(),
+        }
+    }
+}

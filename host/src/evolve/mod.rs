@@ -1,0 +1,289 @@
+//! The SD-KRE loop (paper, Algorithm 1) as named stages per iteration, each a function in its
+//! own file:
+//!
+//! 1. `prompt.rs`: the prompt (retrieve the top-K units, or the best reward for Eureka);
+//! 2. `propose.rs`: K candidates from the proposer;
+//! 3. `candidate.rs`: per candidate, decouple → compile → train (bounded parallelism) → fitness
+//!    F = task TPS → score units;
+//! 4. `kb_update.rs`: the knowledge-base update;
+//! 5. `summary.rs`: the iteration's record, best tracking and the run summary.
+//!
+//! `config.rs` holds the run's settings, `records.rs` what it writes, `dir.rs` the run directory.
+//!
+//! Everything a run produces lives in its directory, written atomically, so a run killed at any
+//! point resumes from the last finished candidate with nothing lost or repeated:
+//!
+//! ```text
+//! DIR/config.json                 the run's EvolveConfig
+//! DIR/iter_NN/prompt.json         the messages, retrieved unit hashes and data given to proposers
+//! DIR/iter_NN/prompt.md           the user message, readable
+//! DIR/iter_NN/cand_MM/reply.md    the proposer's reply
+//! DIR/iter_NN/cand_MM/reward.rs   the extracted source; reward.wasm the component
+//! DIR/iter_NN/cand_MM/log.jsonl   its training log (plus config.json, policy.json)
+//! DIR/iter_NN/cand_MM/result.json fitness, scored units, stage times, or the categorised error
+//! DIR/iter_NN/kb.json             the knowledge base after the iteration
+//! DIR/iter_NN/record.json         the iteration record (written last: the iteration's commit)
+//! DIR/kb.json, DIR/summary.json, DIR/best_reward.rs
+//! ```
+
+mod candidate;
+mod config;
+mod dir;
+mod kb_update;
+mod prompt;
+mod propose;
+mod records;
+mod summary;
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use crate::compiler::{Compiler, Target};
+use crate::core::kb::KnowledgeBase;
+use crate::proposers::Proposer;
+use crate::sandbox::Sandbox;
+use dir::{io, iter_dir, load_results, read_json, read_result, write_bytes, write_json};
+use summary::{Best, iteration_record, update_best};
+
+pub use config::{EvolveConfig, Mode, ProposerKind, parse_dim};
+pub use dir::EvolveError;
+pub use records::{
+    CandidateError, CandidateResult, Event, IterationRecord, PromptFile, ScoredUnit, StageTimes,
+    Summary,
+};
+
+/// A run in its directory.
+pub struct Run {
+    /// The directory.
+    pub dir: PathBuf,
+    /// Its settings.
+    pub config: EvolveConfig,
+}
+
+impl Run {
+    /// Creates a run directory (refusing one that already holds a run).
+    pub fn create(dir: &Path, mut config: EvolveConfig) -> Result<Run, EvolveError> {
+        if dir.join("config.json").exists() {
+            return Err(EvolveError::Config(format!(
+                "{} already holds a run: resume it with `sdkre evolve --resume {}` or pick another --out",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        sdkre_tasks::entry(&config.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        config.train.task = config.task.clone();
+        config
+            .train
+            .check()
+            .map_err(|e| EvolveError::Config(e.to_string()))?;
+        config.check().map_err(EvolveError::Config)?;
+        if config.mode == Mode::Text2reward || config.mode == Mode::Human {
+            config.iterations = 1;
+        }
+        if config.run_id.is_empty() {
+            config.run_id = format!(
+                "{}-{}-{}",
+                config.task,
+                crate::core::kb::now(),
+                std::process::id()
+            );
+        }
+        std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
+        write_json(&dir.join("config.json"), &config)?;
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+        })
+    }
+
+    /// Opens an existing run to resume it.
+    pub fn open(dir: &Path) -> Result<Run, EvolveError> {
+        let config: EvolveConfig = read_json(&dir.join("config.json"))?.ok_or_else(|| {
+            EvolveError::Config(format!("{} holds no run (no config.json)", dir.display()))
+        })?;
+        Ok(Run {
+            dir: dir.to_path_buf(),
+            config,
+        })
+    }
+
+    fn initial_kb(&self) -> Result<KnowledgeBase, EvolveError> {
+        match &self.config.kb_seed {
+            Some(p) => KnowledgeBase::load(p).map_err(|e| EvolveError::Config(e.to_string())),
+            None => Ok(KnowledgeBase::default()),
+        }
+    }
+
+    /// Runs (or resumes) the loop to the end.
+    pub fn run(
+        &self,
+        proposer: &mut dyn Proposer,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<Summary, EvolveError> {
+        let cfg = &self.config;
+        let spec = (sdkre_tasks::entry(&cfg.task)
+            .map_err(|e| EvolveError::Config(e.to_string()))?
+            .spec)();
+        let target = Target::of(&spec);
+        let sandbox = Sandbox::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
+        let compiler = Compiler::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
+        let mut kb = self.initial_kb()?;
+        let mut records: Vec<IterationRecord> = Vec::new();
+        let mut best: Option<Best> = None;
+        let mut last: Vec<CandidateResult> = Vec::new();
+        let mut times = StageTimes::default();
+        let describe = proposer.describe();
+        for i in 1..=cfg.iterations {
+            let idir = iter_dir(&self.dir, i);
+            if let Some(rec) = read_json::<IterationRecord>(&idir.join("record.json"))? {
+                // Finished before a resume: read back, not redone.
+                kb = KnowledgeBase::load(&idir.join("kb.json"))
+                    .map_err(|e| EvolveError::Io(e.to_string()))?;
+                last = load_results(&self.dir, i, cfg.samples)?;
+                update_best(&mut best, i, &last);
+                times.add(&rec.times);
+                records.push(rec);
+                continue;
+            }
+            let started = Instant::now();
+            let mut it_times = StageTimes::default();
+
+            let t = Instant::now();
+            let prompt = self.prompt_stage(&spec, i, &kb, best, &last)?;
+            it_times.prompt += t.elapsed().as_secs_f64();
+
+            let mut results: Vec<Option<CandidateResult>> = (0..cfg.samples)
+                .map(|j| read_result(&self.dir, i, j))
+                .collect::<Result<_, _>>()?;
+            events(Event::Iteration {
+                iteration: i,
+                of: cfg.iterations,
+                done: results.iter().filter(|r| r.is_some()).count() as u32,
+            });
+            let todo: Vec<u32> = (0..cfg.samples)
+                .filter(|j| results[*j as usize].is_none())
+                .collect();
+
+            let t = Instant::now();
+            let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
+            it_times.propose += t.elapsed().as_secs_f64();
+
+            for (j, r) in self.candidates(i, replies, &target, &compiler, &sandbox, events)? {
+                results[j as usize] = Some(r);
+            }
+            let results: Vec<CandidateResult> =
+                results.into_iter().map(|r| r.expect("all done")).collect();
+            if let Some(e) = every_proposal_failed(&results) {
+                return Err(EvolveError::Propose {
+                    category: e.category.clone(),
+                    message: format!("every proposal of iteration {i} failed: {}", e.message),
+                });
+            }
+
+            let t = Instant::now();
+            kb_update::update_kb(cfg, &mut kb, i, &prompt.used, &results);
+            kb.save(&idir.join("kb.json"))
+                .map_err(|e| EvolveError::Io(e.to_string()))?;
+            it_times.kb += t.elapsed().as_secs_f64();
+
+            for r in &results {
+                it_times.decouple += r.times.decouple;
+                it_times.compile += r.times.compile;
+                it_times.train += r.times.train;
+                it_times.score += r.times.score;
+            }
+            let rec = iteration_record(
+                i,
+                &results,
+                it_times,
+                started.elapsed().as_secs_f64(),
+                kb.len(),
+            );
+            update_best(&mut best, i, &results);
+            // A baseline component or composition has no source to copy; the summary names it.
+            if let Some(b) = best
+                && let Ok(src) = std::fs::read(
+                    dir::cand_dir(&self.dir, b.iteration, b.candidate).join("reward.rs"),
+                )
+            {
+                write_bytes(&self.dir.join("best_reward.rs"), &src)?;
+            }
+            // The iteration's commit: written last, so a resume redoes nothing before it.
+            write_json(&idir.join("record.json"), &rec)?;
+            kb.save(&self.dir.join("kb.json"))
+                .map_err(|e| EvolveError::Io(e.to_string()))?;
+            events(Event::IterationDone(&rec));
+            times.add(&rec.times);
+            records.push(rec);
+            last = results;
+            self.write_summary(&describe, &records, best, times)?;
+        }
+        self.write_summary(&describe, &records, best, times)
+    }
+
+    /// Runs the candidate stage for every reply, `jobs` candidates at a time.
+    fn candidates(
+        &self,
+        i: u32,
+        replies: Vec<(u32, propose::Reply)>,
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        let jobs = if self.config.jobs == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.config.jobs
+        }
+        .min(replies.len().max(1));
+        let next = AtomicUsize::new(0);
+        let done: Mutex<Vec<(u32, Result<CandidateResult, EvolveError>)>> = Mutex::new(Vec::new());
+        std::thread::scope(|s| {
+            for _ in 0..jobs {
+                s.spawn(|| {
+                    loop {
+                        let k = next.fetch_add(1, Ordering::SeqCst);
+                        let Some((j, reply)) = replies.get(k) else {
+                            break;
+                        };
+                        let r = self.candidate_stage(
+                            i,
+                            *j,
+                            reply.clone(),
+                            target,
+                            compiler,
+                            sandbox,
+                            events,
+                        );
+                        if let Ok(res) = &r {
+                            events(Event::Candidate(res));
+                        }
+                        done.lock().expect("lock").push((*j, r));
+                    }
+                });
+            }
+        });
+        done.into_inner()
+            .expect("lock")
+            .into_iter()
+            .map(|(j, r)| r.map(|r| (j, r)))
+            .collect()
+    }
+}
+
+/// The first error when no candidate of an iteration got past proposing.
+fn every_proposal_failed(results: &[CandidateResult]) -> Option<&CandidateError> {
+    let all = results
+        .iter()
+        .all(|r| r.error.as_ref().is_some_and(|e| e.stage == "propose"));
+    if all {
+        results.first().and_then(|r| r.error.as_ref())
+    } else {
+        None
+    }
+}

@@ -1,0 +1,101 @@
+//! Stage 2 of an iteration: proposing the candidates that have neither a result nor a saved
+//! reply. Replies are saved as they come (`reply.md`, `usage.json`), so a resumed run never asks
+//! twice; in human mode the "reply" is the baseline reward itself.
+
+use super::dir::{cand_dir, read_text, write_bytes, write_json};
+use super::{CandidateError, EvolveError, Mode, PromptFile, Run};
+use crate::proposers::{Proposal, ProposeError, Proposer, Request};
+
+/// A candidate's reply, or why proposing it failed.
+pub(super) type Reply = Result<String, CandidateError>;
+
+impl Run {
+    /// The replies of the candidates listed in `todo` (those without a result), proposing the
+    /// ones that have no saved reply.
+    pub(super) fn propose_stage(
+        &self,
+        proposer: &mut dyn Proposer,
+        i: u32,
+        prompt: &PromptFile,
+        todo: &[u32],
+    ) -> Result<Vec<(u32, Reply)>, EvolveError> {
+        let cfg = &self.config;
+        let mut replies = Vec::new();
+        let mut missing = Vec::new();
+        for &j in todo {
+            match read_text(&cand_dir(&self.dir, i, j).join("reply.md"))? {
+                Some(r) => replies.push((j, Ok(r))),
+                None => missing.push(j),
+            }
+        }
+        if missing.is_empty() {
+            return Ok(replies);
+        }
+        let proposals: Vec<Result<Proposal, ProposeError>> = if cfg.mode == Mode::Human {
+            let reply = self.baseline_reply()?;
+            missing
+                .iter()
+                .map(|_| {
+                    Ok(Proposal {
+                        reply: reply.clone(),
+                        usage: None,
+                    })
+                })
+                .collect()
+        } else {
+            let req = Request {
+                task: cfg.task.clone(),
+                iteration: i,
+                messages: prompt.messages.clone(),
+                units: prompt.units.clone(),
+                best_source: prompt.best_source.clone(),
+            };
+            proposer.propose(&req, &missing)
+        };
+        for (&j, p) in missing.iter().zip(proposals) {
+            let cdir = cand_dir(&self.dir, i, j);
+            let reply = match p {
+                Ok(p) => {
+                    write_bytes(&cdir.join("reply.md"), p.reply.as_bytes())?;
+                    if let Some(u) = p.usage {
+                        write_json(&cdir.join("usage.json"), &u)?;
+                    }
+                    Ok(p.reply)
+                }
+                Err(e) => Err(CandidateError {
+                    stage: "propose".into(),
+                    category: e.category.clone(),
+                    message: e.message,
+                }),
+            };
+            replies.push((j, reply));
+        }
+        replies.sort_by_key(|(j, _)| *j);
+        Ok(replies)
+    }
+
+    /// What human mode trains, as a reply: the baseline's source, or a note naming the
+    /// component or composition (which has no source).
+    fn baseline_reply(&self) -> Result<String, EvolveError> {
+        let cfg = &self.config;
+        Ok(match &cfg.baseline {
+            Some(p) if p.extension().is_some_and(|e| e == "rs") => {
+                let src = std::fs::read_to_string(p).map_err(|e| super::dir::io(e, p))?;
+                format!(
+                    "The baseline reward {}.\n\n```rust\n{src}```\n",
+                    p.display()
+                )
+            }
+            Some(p) => format!(
+                "The baseline reward {} (a component or composition; no source).\n",
+                p.display()
+            ),
+            None => {
+                let src = crate::compiler::native::human::source(&cfg.task).ok_or_else(|| {
+                    EvolveError::Config(format!("no human reward for {}", cfg.task))
+                })?;
+                format!("The task's human-designed reward.\n\n```rust\n{src}```\n")
+            }
+        })
+    }
+}

@@ -1,0 +1,190 @@
+//! What a run writes, as data: each candidate's `result.json`, each iteration's `record.json`,
+//! the run's `summary.json`, the prompt file of an iteration, stage times, and the progress
+//! events a front end draws bars from.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::Mode;
+use crate::core::score::UnitScore;
+use crate::proposers::{Message, UnitRef};
+
+/// Seconds spent in each stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    /// Building the prompt.
+    pub prompt: f64,
+    /// Proposing (LLM round trip, or offline generation).
+    pub propose: f64,
+    /// Decoupling.
+    pub decouple: f64,
+    /// Validating and compiling.
+    pub compile: f64,
+    /// Training.
+    pub train: f64,
+    /// Scoring units.
+    pub score: f64,
+    /// Updating the knowledge base and retrieving.
+    pub kb: f64,
+}
+
+impl StageTimes {
+    pub(super) fn add(&mut self, o: &StageTimes) {
+        self.prompt += o.prompt;
+        self.propose += o.propose;
+        self.decouple += o.decouple;
+        self.compile += o.compile;
+        self.train += o.train;
+        self.score += o.score;
+        self.kb += o.kb;
+    }
+}
+
+/// A failed candidate's error.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateError {
+    /// Stage that failed: `propose`, `extract`, `decouple`, `compile`, `load`, `train`.
+    pub stage: String,
+    /// Category (`validate`, `compile`, `fuel`, `panic`, ...).
+    pub category: String,
+    /// The message, as fed back to the proposer.
+    pub message: String,
+}
+
+/// A unit of a trained candidate with its scores.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScoredUnit {
+    /// Name.
+    pub name: String,
+    /// Expression.
+    pub expr: String,
+    /// Standalone snippet.
+    pub snippet: String,
+    /// Scores.
+    pub score: UnitScore,
+}
+
+/// What became of one candidate (`result.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// Candidate index within the iteration.
+    pub index: u32,
+    /// Fitness F: the task's TPS at the end of training (None when it failed).
+    pub fitness: Option<f64>,
+    /// Best iteration TPS during training.
+    pub best_tps: Option<f64>,
+    /// The error, when it failed.
+    pub error: Option<CandidateError>,
+    /// Scored units.
+    pub units: Vec<ScoredUnit>,
+    /// Decoupling stage that found the units (0 when not decoupled).
+    pub decouple_stage: u8,
+    /// Env-steps trained.
+    pub env_steps: u64,
+    /// Stage times.
+    pub times: StageTimes,
+    /// What went wrong without failing the candidate: a reward that trained but could not be
+    /// decoupled has no units to score, and says why here.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<CandidateError>,
+}
+
+/// One iteration's record (`record.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Iteration, from 1.
+    pub iteration: u32,
+    /// Best fitness of the iteration.
+    pub best_tps: Option<f64>,
+    /// Candidate with the best fitness.
+    pub best_candidate: Option<u32>,
+    /// Mean fitness of the candidates that trained.
+    pub mean_tps: Option<f64>,
+    /// Candidates that trained.
+    pub ok: u32,
+    /// Candidates that failed.
+    pub failed: u32,
+    /// Failures by category.
+    pub failures: std::collections::BTreeMap<String, u32>,
+    /// Stage times: prompt, propose and kb for the iteration, the rest summed over candidates.
+    pub times: StageTimes,
+    /// Wall time of the iteration (since its first stage started, across resumes).
+    pub wall: f64,
+    /// Records in the knowledge base after the iteration.
+    pub kb_records: usize,
+}
+
+/// The run summary (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Run identifier.
+    pub run_id: String,
+    /// Task.
+    pub task: String,
+    /// Mode.
+    pub mode: Mode,
+    /// The proposer's description.
+    pub proposer: String,
+    /// Iterations finished.
+    pub iterations_done: u32,
+    /// Iterations planned.
+    pub iterations: u32,
+    /// Best fitness over the run.
+    pub best_tps: Option<f64>,
+    /// Where the best reward's source is.
+    pub best_reward: Option<PathBuf>,
+    /// (iteration, candidate) of the best reward.
+    pub best_at: Option<(u32, u32)>,
+    /// Per-iteration records.
+    pub per_iteration: Vec<IterationRecord>,
+    /// Stage times summed over the run.
+    pub times: StageTimes,
+    /// Whether the run finished every iteration.
+    pub finished: bool,
+}
+
+/// Progress events, for progress bars.
+#[derive(Clone, Debug)]
+pub enum Event<'a> {
+    /// An iteration starts.
+    Iteration {
+        /// Iteration.
+        iteration: u32,
+        /// Of.
+        of: u32,
+        /// Candidates already finished (on resume).
+        done: u32,
+    },
+    /// A candidate started training.
+    Training {
+        /// Candidate.
+        candidate: u32,
+        /// Training iterations planned.
+        iterations: u64,
+    },
+    /// A training iteration of a candidate finished.
+    TrainStep {
+        /// Candidate.
+        candidate: u32,
+        /// Its TPS.
+        tps: f64,
+    },
+    /// A candidate finished.
+    Candidate(&'a CandidateResult),
+    /// An iteration finished.
+    IterationDone(&'a IterationRecord),
+}
+
+/// What the proposers are given for an iteration (`prompt.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PromptFile {
+    /// The messages.
+    pub messages: Vec<Message>,
+    /// Hashes of the KB records shown.
+    pub used: Vec<String>,
+    /// The units shown, as data.
+    pub units: Vec<UnitRef>,
+    /// The best source shown (Eureka).
+    pub best_source: Option<String>,
+}

@@ -1,0 +1,427 @@
+//! The offline proposer, which needs no network and no key. It is not a language model. It
+//! writes candidates in the same source format by recombining units: on the first round a random subset of the task's unit library
+//! (`host/offline/<task>.toml`) with mutated constants; on later rounds the knowledge base's top
+//! units (core units kept, auxiliary ones mutated, invalid ones mostly dropped) plus one
+//! exploration unit from the library; in Eureka mode, the best reward so far with mutated
+//! constants plus one exploration unit. It is deterministic for a seed: candidate `j` of
+//! iteration `i` draws from its own random stream, whatever order candidates are made in.
+
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+use std::sync::LazyLock;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use regex::Regex;
+use serde::Deserialize;
+
+use super::{Proposal, ProposeError, Proposer, Request};
+use crate::core::score::Tier;
+use crate::util::scan::{mask, matching_close};
+
+/// One unit of the offline proposer's task library.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+pub struct LibraryUnit {
+    /// Unit name.
+    pub name: String,
+    /// A Rust expression over `o: &Obs`.
+    pub body: String,
+}
+
+#[derive(Deserialize)]
+struct Library {
+    unit: Vec<LibraryUnit>,
+}
+
+/// The unit library of a task.
+pub fn library(task: &str) -> Vec<LibraryUnit> {
+    let text = match task {
+        "cart-pole" => include_str!("../../../offline/cart-pole.toml"),
+        "ball-balance" => include_str!("../../../offline/ball-balance.toml"),
+        "quadcopter" => include_str!("../../../offline/quadcopter.toml"),
+        _ => return Vec::new(),
+    };
+    toml::from_str::<Library>(text)
+        .expect("built-in unit library parses")
+        .unit
+}
+
+/// A unit as the offline proposer assembles it.
+#[derive(Clone, Debug, PartialEq)]
+struct Gen {
+    name: String,
+    param: String,
+    body: String,
+    /// Supporting top-level items (name, text).
+    support: Vec<(String, String)>,
+}
+
+impl Gen {
+    /// A library unit with its constants mutated (each with probability 1/2).
+    fn from_library(u: &LibraryUnit, rng: &mut impl Rng) -> Gen {
+        Gen {
+            name: u.name.clone(),
+            param: "o".into(),
+            body: mutate(&u.body, 0.5, rng),
+            support: Vec::new(),
+        }
+    }
+}
+
+static RE_FN: LazyLock<Regex> = LazyLock::new(|| {
+    Regex::new(r"(?m)^\s*(?:pub\s+)?fn\s+(\w+)\s*\(\s*(\w+)\s*:\s*&\s*Obs\s*\)\s*->\s*f32\s*\{")
+        .expect("re")
+});
+static RE_ITEM: LazyLock<Regex> =
+    LazyLock::new(|| Regex::new(r"(?m)^\s*(?:pub\s+)?(fn|const)\s+(\w+)").expect("re"));
+static RE_FLOAT: LazyLock<Regex> =
+    LazyLock::new(|| Regex::new(r"\b\d+\.\d+(?:[eE]-?\d+)?\b").expect("re"));
+
+/// Splits a KB snippet into a unit: the body of its last function (the unit's own; the
+/// decoupler writes it after the items it needs) and those items.
+fn from_snippet(name: &str, snippet: &str) -> Option<Gen> {
+    let m = mask(snippet);
+    // Top-level items with their spans.
+    let mut items = Vec::new();
+    for c in RE_ITEM.captures_iter(&m) {
+        let whole = c.get(0)?;
+        let start = whole.start() + (whole.as_str().len() - whole.as_str().trim_start().len());
+        if items
+            .iter()
+            .any(|&(_, _, e): &(String, usize, usize)| start < e)
+        {
+            continue; // nested inside an earlier item
+        }
+        let end = if &c[1] == "fn" {
+            let open = m[whole.end()..].find('{').map(|p| whole.end() + p)?;
+            matching_close(&m, open)? + 1
+        } else {
+            m[whole.end()..].find(';').map(|p| whole.end() + p + 1)?
+        };
+        items.push((c[2].to_string(), start, end));
+    }
+    let fns: Vec<(String, String, usize, usize)> = RE_FN
+        .captures_iter(&m)
+        .filter_map(|c| {
+            let open = c.get(0)?.end() - 1;
+            let close = matching_close(&m, open)?;
+            Some((c[1].to_string(), c[2].to_string(), open, close))
+        })
+        .collect();
+    let last = fns.last()?.clone();
+    let chosen = last.clone();
+    let mut body = snippet[chosen.2 + 1..chosen.3].trim().to_string();
+    // `{ ... }` as the whole body: unwrap, so reuse does not nest blocks.
+    while body.starts_with('{') && matching_close(&mask(&body), 0) == Some(body.len() - 1) {
+        body = body[1..body.len() - 1].trim().to_string();
+    }
+    let support = items
+        .iter()
+        .filter(|(n, _, _)| *n != last.0)
+        .map(|(n, s, e)| (n.clone(), snippet[*s..*e].to_string()))
+        .collect();
+    Some(Gen {
+        name: name.to_string(),
+        param: chosen.1,
+        body,
+        support,
+    })
+}
+
+/// Multiplies each float literal of `body` (outside comments and strings) by a factor in
+/// [1/2, 2] with probability `p`.
+fn mutate(body: &str, p: f64, rng: &mut impl Rng) -> String {
+    let m = mask(body);
+    let mut out = String::new();
+    let mut last = 0;
+    for f in RE_FLOAT.find_iter(&m) {
+        let Ok(v) = body[f.start()..f.end()].parse::<f64>() else {
+            continue;
+        };
+        if v == 0.0 || !rng.random_bool(p) {
+            continue;
+        }
+        let factor = rng
+            .random_range(-std::f64::consts::LN_2..std::f64::consts::LN_2)
+            .exp();
+        out.push_str(&body[last..f.start()]);
+        out.push_str(&float_literal(v * factor));
+        last = f.end();
+    }
+    out.push_str(&body[last..]);
+    out
+}
+
+fn float_literal(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let t = s.trim_end_matches('0');
+    if t.ends_with('.') {
+        format!("{t}0")
+    } else {
+        t.to_string()
+    }
+}
+
+fn render(units: &[Gen], note: &str) -> String {
+    let mut items = String::new();
+    let mut seen = BTreeSet::new();
+    for u in units {
+        for (n, text) in &u.support {
+            if seen.insert(n.clone()) {
+                items.push_str(text.trim());
+                items.push_str("\n\n");
+            }
+        }
+    }
+    let mut body = String::new();
+    for u in units {
+        let m = mask(&u.body);
+        let single = !m.contains(';') && u.param == "o";
+        if single {
+            let _ = writeln!(
+                body,
+                "    let {} = {};",
+                u.name,
+                u.body.trim().replace('\n', "\n    ")
+            );
+        } else {
+            let rebind = if u.param == "o" {
+                String::new()
+            } else {
+                format!("let {} = o;\n        ", u.param)
+            };
+            let _ = writeln!(
+                body,
+                "    let {} = {{\n        {rebind}{}\n    }};",
+                u.name,
+                u.body.trim().replace('\n', "\n    ")
+            );
+        }
+    }
+    let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+    let _ = writeln!(body, "    let total = {};", names.join(" + "));
+    let dict: Vec<String> = names.iter().map(|n| format!("\"{n}\" => {n}")).collect();
+    let _ = writeln!(body, "    (total, rew_dict! {{ {} }})", dict.join(", "));
+    format!(
+        "This candidate was written by sdkre's offline proposer (deterministic recombination and mutation of known units; not a language model). {note}\n\n```rust\n{items}pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n{body}}}\n```\n"
+    )
+}
+
+/// The offline proposer.
+#[derive(Clone, Debug)]
+pub struct Offline {
+    seed: u64,
+}
+
+impl Offline {
+    /// An offline proposer with a seed.
+    pub fn new(seed: u64) -> Offline {
+        Offline { seed }
+    }
+
+    /// Candidate `index` for `request`, as reply text.
+    pub fn candidate(&self, request: &Request, index: u32) -> String {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(((request.iteration as u64) << 32) | index as u64);
+        let lib = library(&request.task);
+        let mut units: Vec<Gen> = Vec::new();
+        let push = |units: &mut Vec<Gen>, mut g: Gen| {
+            let taken = |n: &str, us: &Vec<Gen>| us.iter().any(|u| u.name == n);
+            if taken(&g.name, units) {
+                let mut k = 2;
+                while taken(&format!("{}_{k}", g.name), units) {
+                    k += 1;
+                }
+                g.name = format!("{}_{k}", g.name);
+            }
+            // A support item of the same name but different text would not compile beside the other.
+            let clash = units
+                .iter()
+                .flat_map(|u| &u.support)
+                .any(|(n, t)| g.support.iter().any(|(n2, t2)| n == n2 && t != t2));
+            if !clash {
+                units.push(g);
+            }
+        };
+        let note;
+        if let Some(best) = &request.best_source {
+            note =
+                "It mutates the constants of the best reward so far and adds one exploration unit.";
+            if let Ok(d) = crate::core::decouple::decouple(best) {
+                for u in d.units {
+                    if let Some(g) = from_snippet(&u.name, &u.snippet) {
+                        let body = mutate(&g.body, 0.6, &mut rng);
+                        push(&mut units, Gen { body, ..g });
+                    }
+                }
+            }
+        } else if !request.units.is_empty() {
+            note = "It keeps the knowledge base's core units, mutates the auxiliary ones, mostly drops the invalid ones, and adds one exploration unit.";
+            for u in &request.units {
+                let Some(g) = from_snippet(&u.name, &u.snippet) else {
+                    continue;
+                };
+                let (keep, p) = match Tier::of(u.score) {
+                    Tier::Core => (true, if rng.random_bool(0.75) { 0.0 } else { 0.5 }),
+                    Tier::Auxiliary => (true, 0.7),
+                    Tier::Invalid => (rng.random_bool(0.3), 0.9),
+                };
+                if keep {
+                    let body = mutate(&g.body, p, &mut rng);
+                    push(&mut units, Gen { body, ..g });
+                }
+            }
+        } else {
+            note = "It draws a random subset of the task's unit library with mutated constants.";
+            let mut pool: Vec<&LibraryUnit> = lib.iter().collect();
+            let n = rng.random_range(2..=4usize).min(pool.len());
+            for _ in 0..n {
+                let u = pool.remove(rng.random_range(0..pool.len()));
+                push(&mut units, Gen::from_library(u, &mut rng));
+            }
+        }
+        if request.best_source.is_some() || !request.units.is_empty() || units.is_empty() {
+            let fresh: Vec<&LibraryUnit> = lib
+                .iter()
+                .filter(|l| !units.iter().any(|u| u.name == l.name))
+                .collect();
+            if !fresh.is_empty() {
+                let u = fresh[rng.random_range(0..fresh.len())];
+                push(&mut units, Gen::from_library(u, &mut rng));
+            }
+        }
+        if units.is_empty() {
+            units.push(Gen {
+                name: "alive_reward".into(),
+                param: "o".into(),
+                body: "1.0".into(),
+                support: Vec::new(),
+            });
+        }
+        render(&units, note)
+    }
+}
+
+impl Proposer for Offline {
+    fn describe(&self) -> String {
+        format!(
+            "offline proposer (seed {}; deterministic unit recombination, not an LLM)",
+            self.seed
+        )
+    }
+
+    fn propose(
+        &mut self,
+        request: &Request,
+        indices: &[u32],
+    ) -> Vec<Result<Proposal, ProposeError>> {
+        indices
+            .iter()
+            .map(|&i| {
+                Ok(Proposal {
+                    reply: self.candidate(request, i),
+                    usage: None,
+                })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::proposers::UnitRef;
+
+    fn request(iteration: u32, units: Vec<UnitRef>) -> Request {
+        Request {
+            task: "cart-pole".into(),
+            iteration,
+            messages: Vec::new(),
+            units,
+            best_source: None,
+        }
+    }
+
+    #[test]
+    fn libraries_parse_and_every_task_has_one() {
+        for t in sdkre_tasks::names() {
+            assert!(library(t).len() >= 5, "{t}");
+        }
+    }
+
+    #[test]
+    fn deterministic_per_candidate_and_varied_across_candidates() {
+        let p = Offline::new(3);
+        let r = request(1, Vec::new());
+        assert_eq!(p.candidate(&r, 2), p.candidate(&r, 2));
+        let all: BTreeSet<String> = (0..6).map(|i| p.candidate(&r, i)).collect();
+        assert!(all.len() >= 5, "candidates should differ");
+        assert_ne!(Offline::new(4).candidate(&r, 2), p.candidate(&r, 2));
+    }
+
+    #[test]
+    fn candidates_validate_and_decouple_into_their_units() {
+        let p = Offline::new(0);
+        for i in 0..8 {
+            let reply = p.candidate(&request(1, Vec::new()), i);
+            assert!(reply.contains("not a language model"));
+            let code = crate::compiler::unwrap::extract_code(&reply).unwrap();
+            crate::compiler::validate::validate(&code).unwrap_or_else(|e| panic!("{e}\n{code}"));
+            let d = crate::core::decouple::decouple(&reply).unwrap();
+            assert_eq!(d.stage, 1);
+        }
+    }
+
+    #[test]
+    fn kb_units_round_trip_through_snippets_without_growing() {
+        let p = Offline::new(1);
+        let first = p.candidate(&request(1, Vec::new()), 0);
+        let d = crate::core::decouple::decouple(&first).unwrap();
+        let units: Vec<UnitRef> = d
+            .units
+            .iter()
+            .map(|u| UnitRef {
+                name: u.name.clone(),
+                snippet: u.snippet.clone(),
+                score: 0.9,
+            })
+            .collect();
+        let mut second = String::new();
+        for i in 0..4 {
+            second = p.candidate(&request(2, units.clone()), i);
+            crate::compiler::validate::validate(
+                &crate::compiler::unwrap::extract_code(&second).unwrap(),
+            )
+            .unwrap();
+        }
+        let d2 = crate::core::decouple::decouple(&second).unwrap();
+        for u in &d.units {
+            let again = d2
+                .units
+                .iter()
+                .find(|x| x.name == u.name)
+                .expect("core unit kept");
+            assert!(
+                again.snippet.matches('{').count() <= u.snippet.matches('{').count(),
+                "{}\n{}",
+                u.snippet,
+                again.snippet
+            );
+        }
+        assert!(
+            d2.units.len() > d.units.len(),
+            "an exploration unit is added"
+        );
+    }
+
+    #[test]
+    fn mutation_changes_only_float_literals_outside_comments() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let body = "-0.5 * o.x /* 2.0 */ + 3.0";
+        let m = mutate(body, 1.0, &mut rng);
+        assert!(m.contains("/* 2.0 */"), "{m}");
+        assert!(!m.starts_with("-0.5 "), "{m}");
+        assert_eq!(float_literal(2.0), "2.0");
+        assert_eq!(float_literal(0.123456), "0.1235");
+    }
+}

@@ -1,0 +1,147 @@
+//! What a training run reports and writes: one [`IterationLog`] row per PPO iteration (the
+//! training log SD-KRE scores units from), the [`TrainReport`] of a finished run, and the
+//! [`RunFiles`] of its directory (`config.json`, `log.jsonl`, `policy.json`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::{Policy, TrainConfig, TrainError};
+
+/// PPO losses of one update, means over its minibatches.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Losses {
+    /// Clipped surrogate loss.
+    pub policy: f64,
+    /// Value loss (½ mean squared error).
+    pub value: f64,
+    /// Policy entropy.
+    pub entropy: f64,
+}
+
+/// Seconds spent in each part of an iteration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Stepping the physics.
+    pub physics: f64,
+    /// Calling the reward.
+    pub reward: f64,
+    /// Policy and value forward passes during the rollout.
+    pub policy: f64,
+    /// The PPO update.
+    pub update: f64,
+}
+
+/// One row of `log.jsonl`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct IterationLog {
+    /// Iteration, from 1.
+    pub iteration: u64,
+    /// Env-steps so far.
+    pub env_steps: u64,
+    /// The task's ground-truth performance score after this iteration's rollout.
+    pub tps: f64,
+    /// Mean total reward over the iteration's env-steps (unscaled).
+    pub total_reward: f64,
+    /// Mean of every unit over the iteration's env-steps.
+    pub units: BTreeMap<String, f64>,
+    /// PPO losses.
+    pub losses: Losses,
+    /// Mean approximate KL between old and new policy.
+    pub approx_kl: f64,
+    /// Fraction of samples whose ratio was clipped.
+    pub clipfrac: f64,
+    /// Explained variance of the value targets.
+    pub explained_variance: f64,
+    /// Env-steps per second of this iteration, update included.
+    pub fps: f64,
+    /// Episodes finished in this iteration.
+    pub episodes: u64,
+    /// Policy standard deviation (mean over action dims).
+    pub action_std: f64,
+    /// Time split.
+    pub time: Timing,
+}
+
+/// What a finished (or cleanly stopped) run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainReport {
+    /// Every iteration's log row.
+    pub log: Vec<IterationLog>,
+    /// The final policy.
+    pub policy: Policy,
+    /// Wall time, seconds.
+    pub wall: f64,
+}
+
+impl TrainReport {
+    /// The TPS of the last iteration.
+    pub fn final_tps(&self) -> f64 {
+        self.log.last().map(|r| r.tps).unwrap_or(f64::NAN)
+    }
+
+    /// The best iteration TPS.
+    pub fn best_tps(&self) -> f64 {
+        self.log
+            .iter()
+            .map(|r| r.tps)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Summed time split.
+    pub fn timing(&self) -> Timing {
+        let mut t = Timing::default();
+        for r in &self.log {
+            t.physics += r.time.physics;
+            t.reward += r.time.reward;
+            t.policy += r.time.policy;
+            t.update += r.time.update;
+        }
+        t
+    }
+}
+
+/// Where a run writes: `config.json`, `log.jsonl`, `policy.json`.
+#[derive(Clone, Debug)]
+pub struct RunFiles {
+    /// The directory.
+    pub dir: PathBuf,
+}
+
+impl RunFiles {
+    pub(super) fn io(e: impl std::fmt::Display, what: &Path) -> TrainError {
+        TrainError::Io(format!("{}: {e}", what.display()))
+    }
+
+    pub(super) fn start(
+        &self,
+        cfg: &TrainConfig,
+        reward_name: &str,
+    ) -> Result<std::fs::File, TrainError> {
+        std::fs::create_dir_all(&self.dir).map_err(|e| Self::io(e, &self.dir))?;
+        let mut meta = serde_json::to_value(cfg).expect("config serialises");
+        meta["reward"] = serde_json::Value::String(reward_name.to_string());
+        let path = self.dir.join("config.json");
+        crate::util::atomic::write(
+            &path,
+            serde_json::to_string_pretty(&meta)
+                .expect("json")
+                .as_bytes(),
+        )
+        .map_err(|e| Self::io(e, &path))?;
+        let log = self.dir.join("log.jsonl");
+        std::fs::File::create(&log).map_err(|e| Self::io(e, &log))
+    }
+
+    pub(super) fn checkpoint(&self, policy: &Policy) -> Result<(), TrainError> {
+        let path = self.dir.join("policy.json");
+        crate::util::atomic::write(
+            &path,
+            serde_json::to_string(policy)
+                .expect("policy serialises")
+                .as_bytes(),
+        )
+        .map_err(|e| Self::io(e, &path))
+    }
+}

@@ -1,0 +1,337 @@
+//! PPO for continuous actions over the vectorised tasks, taking its reward only from a
+//! [`RewardFn`] (a sandboxed component or the native build of the same source), and writing the
+//! training log SD-KRE scores units from.
+//!
+//! The algorithm is the clipped-surrogate PPO of Schulman et al. with GAE, a Gaussian policy with
+//! a state-independent log-std, separate two-hidden-layer tanh MLPs for actor and critic,
+//! running-mean/std observation normalisation, return-based reward scaling, per-minibatch
+//! advantage normalisation, one global gradient-norm clip and a linearly annealed learning rate.
+//! Defaults follow the SD-KRE paper's Table 3.
+//!
+//! One iteration, as [`train`] reads: collect a rollout (`rollout.rs`) → advantages (`gae.rs`)
+//! → minibatch epochs (`update.rs`) → a log row (`log.rs`) and, now and then, a checkpoint of
+//! the policy (`policy.rs`). Settings are in `config.rs`; the networks in `nn.rs` and `norm.rs`.
+
+mod config;
+mod gae;
+mod log;
+pub mod nn;
+pub mod norm;
+mod policy;
+mod rollout;
+mod update;
+
+use std::io::Write;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::reward::{RewardError, RewardFn};
+use nn::Mlp;
+use norm::RunningNorm;
+use rollout::{Collector, Rollout};
+use sdkre_tasks::{Task, TaskError};
+use update::Optimiser;
+
+pub use config::{PpoConfig, TrainConfig};
+pub use log::{IterationLog, Losses, RunFiles, Timing, TrainReport};
+pub use policy::{POLICY_FORMAT, PlayReport, Policy, play};
+
+/// Why training stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The reward failed; the log up to the previous iteration is kept.
+    #[error("iteration {iteration} (after {env_steps} env-steps): {source}")]
+    Reward {
+        /// Iteration that failed.
+        iteration: u64,
+        /// Env-steps done before the failure.
+        env_steps: u64,
+        /// The reward's error.
+        source: RewardError,
+    },
+    /// The task refused the actions.
+    #[error("task: {0}")]
+    Task(#[from] TaskError),
+    /// The configuration is inconsistent.
+    #[error("{0}")]
+    Config(String),
+    /// The optimisation produced non-finite numbers (weights are left as they were before).
+    #[error("iteration {iteration}: {what} became non-finite; the update was discarded")]
+    Diverged {
+        /// Iteration.
+        iteration: u64,
+        /// What went non-finite.
+        what: String,
+    },
+    /// Writing the log or a checkpoint failed.
+    #[error("{0}")]
+    Io(String),
+}
+
+impl TrainError {
+    /// The short category for `error[CATEGORY]` lines: the reward's own category for reward
+    /// failures.
+    pub fn category(&self) -> &'static str {
+        match self {
+            TrainError::Reward { source, .. } => source.category(),
+            TrainError::Task(_) => "task",
+            TrainError::Config(_) => "config",
+            TrainError::Diverged { .. } => "diverged",
+            TrainError::Io(_) => "io",
+        }
+    }
+}
+
+/// Trains a policy on `cfg.task` with `reward`, writing files into `files` when given, and calling
+/// `observe` after every iteration.
+pub fn train(
+    cfg: &TrainConfig,
+    reward: &mut dyn RewardFn,
+    reward_name: &str,
+    files: Option<&RunFiles>,
+    observe: &mut dyn FnMut(&IterationLog),
+) -> Result<TrainReport, TrainError> {
+    cfg.check()?;
+    let started = Instant::now();
+    let mut task: Box<dyn Task> = sdkre_tasks::make(&cfg.task, cfg.envs, cfg.threads)?;
+    let spec = task.spec().clone();
+    let (e, od, ad) = (cfg.envs, spec.obs_width(), spec.act_dim);
+    if reward.row_width() != spec.row_width() {
+        return Err(TrainError::Config(format!(
+            "the reward reads rows of {} values but {} rows have {}",
+            reward.row_width(),
+            cfg.task,
+            spec.row_width()
+        )));
+    }
+    let p = &cfg.ppo;
+    let n = p.batch_steps;
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5d4e_0b5e_ed00_0001);
+    let mut policy = Policy::new(cfg, od, ad, &mut rng);
+    let mut optimiser = Optimiser::new(&policy, n);
+    let mut collector = Collector::new(e, od, ad, spec.row_width());
+    let mut ro = Rollout::new(n, od, ad);
+    let (mut adv, mut returns) = (vec![0.0f32; n], vec![0.0f32; n]);
+    let mut log_file = match files {
+        Some(f) => Some(f.start(cfg, reward_name)?),
+        None => None,
+    };
+    task.reset(cfg.seed);
+    let units = reward.units().to_vec();
+    let mut report_log = Vec::new();
+    let iterations = cfg.iterations();
+    let mut env_steps = 0u64;
+
+    for iteration in 1..=iterations {
+        let it_start = Instant::now();
+        let stats = collector.collect(
+            task.as_mut(),
+            reward,
+            &mut policy,
+            p,
+            &mut rng,
+            &mut ro,
+            iteration,
+            env_steps,
+        )?;
+        env_steps += n as u64;
+
+        // GAE over the rollout, bootstrapping from the value of the observation after it.
+        let t4 = Instant::now();
+        policy.normalise(task.observations(), &mut collector.norm_obs);
+        policy
+            .critic
+            .forward(&collector.norm_obs, e, &mut collector.critic_cache);
+        let last_values = collector.critic_cache.output().to_vec();
+        gae::advantages(
+            &ro,
+            &last_values,
+            p.gamma,
+            p.gae_lambda,
+            &mut adv,
+            &mut returns,
+        );
+
+        let lr = if p.anneal_lr {
+            p.learning_rate * (1.0 - (iteration - 1) as f32 / iterations as f32)
+        } else {
+            p.learning_rate
+        };
+        let up = optimiser.update(&mut policy, p, &ro, &adv, &returns, lr, &mut rng, iteration)?;
+        let mut time = stats.time;
+        time.update = t4.elapsed().as_secs_f64();
+        let samples = n as f64;
+        let row = IterationLog {
+            iteration,
+            env_steps,
+            tps: task.tps(),
+            total_reward: stats.total_sum / samples,
+            units: units
+                .iter()
+                .cloned()
+                .zip(stats.unit_sums.iter().map(|s| s / samples))
+                .collect(),
+            losses: up.losses,
+            approx_kl: up.approx_kl,
+            clipfrac: up.clipfrac,
+            explained_variance: update::explained_variance(&returns, &ro.values),
+            fps: samples / it_start.elapsed().as_secs_f64().max(1e-9),
+            episodes: stats.episodes,
+            action_std: policy.log_std.iter().map(|l| l.exp() as f64).sum::<f64>() / ad as f64,
+            time,
+        };
+        policy.iteration = iteration;
+        policy.env_steps = env_steps;
+        if let (Some(f), Some(file)) = (files, log_file.as_mut()) {
+            let line = serde_json::to_string(&row).expect("row serialises");
+            writeln!(file, "{line}")
+                .and_then(|_| file.flush())
+                .map_err(|e| RunFiles::io(e, &f.dir.join("log.jsonl")))?;
+            if iteration % cfg.checkpoint_every.max(1) as u64 == 0 || iteration == iterations {
+                f.checkpoint(&policy)?;
+            }
+        }
+        observe(&row);
+        report_log.push(row);
+    }
+    Ok(TrainReport {
+        log: report_log,
+        policy,
+        wall: started.elapsed().as_secs_f64(),
+    })
+}
+
+impl Policy {
+    /// A freshly initialised policy for `cfg`: actor then critic drawn from `rng`.
+    fn new(cfg: &TrainConfig, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Policy {
+        let p = &cfg.ppo;
+        let mut sizes = vec![od];
+        sizes.extend(&p.hidden);
+        let actor_sizes: Vec<usize> = sizes.iter().copied().chain([ad]).collect();
+        let critic_sizes: Vec<usize> = sizes.iter().copied().chain([1]).collect();
+        Policy {
+            format: POLICY_FORMAT.into(),
+            task: cfg.task.clone(),
+            iteration: 0,
+            env_steps: 0,
+            actor: Mlp::new(&actor_sizes, 0.01, rng),
+            critic: Mlp::new(&critic_sizes, 1.0, rng),
+            log_std: vec![p.init_log_std; ad],
+            obs_norm: p.normalize_obs.then(|| RunningNorm::new(od)),
+            obs_clip: p.obs_clip,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reward::RewardOutput;
+
+    /// The native human reward, failing with `error` from call `fail_at` on.
+    struct FailsLater {
+        inner: Box<dyn RewardFn + Send>,
+        calls: usize,
+        fail_at: usize,
+        error: RewardError,
+    }
+
+    impl RewardFn for FailsLater {
+        fn units(&self) -> &[String] {
+            self.inner.units()
+        }
+        fn row_width(&self) -> usize {
+            self.inner.row_width()
+        }
+        fn compute(
+            &mut self,
+            obs: &[f32],
+            n: usize,
+            out: &mut RewardOutput,
+        ) -> Result<(), RewardError> {
+            self.calls += 1;
+            if self.calls >= self.fail_at {
+                return Err(self.error.clone());
+            }
+            self.inner.compute(obs, n, out)
+        }
+    }
+
+    fn small() -> TrainConfig {
+        TrainConfig {
+            envs: 16,
+            steps: 4 * 256,
+            ppo: PpoConfig {
+                batch_steps: 256,
+                minibatches: 2,
+                ..PpoConfig::default()
+            },
+            ..TrainConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_reward_failing_mid_training_stops_it_with_the_log_so_far() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = RunFiles {
+            dir: dir.path().to_path_buf(),
+        };
+        // 16 calls per iteration: call 40 is in iteration 3.
+        let mut r = FailsLater {
+            inner: crate::compiler::native::human::native("cart-pole").unwrap(),
+            calls: 0,
+            fail_at: 40,
+            error: RewardError::Stack,
+        };
+        let mut seen = 0;
+        let e = train(&small(), &mut r, "test", Some(&files), &mut |_| seen += 1).unwrap_err();
+        assert_eq!(e.category(), "stack");
+        assert!(
+            matches!(
+                e,
+                TrainError::Reward {
+                    iteration: 3,
+                    env_steps: 512,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!(seen, 2);
+        let log = std::fs::read_to_string(dir.path().join("log.jsonl")).unwrap();
+        assert_eq!(
+            log.lines().count(),
+            2,
+            "the two finished iterations are kept"
+        );
+        assert!(
+            crate::core::score::parse_log(&log).is_ok(),
+            "the kept log is scoreable"
+        );
+    }
+
+    #[test]
+    fn training_improves_cart_pole_and_play_reproduces_it() {
+        let cfg = TrainConfig {
+            steps: 40 * 1024,
+            envs: 32,
+            ppo: PpoConfig {
+                batch_steps: 1024,
+                ..PpoConfig::default()
+            },
+            ..TrainConfig::default()
+        };
+        let mut r = crate::compiler::native::human::native("cart-pole").unwrap();
+        let rep = train(&cfg, r.as_mut(), "human", None, &mut |_| {}).unwrap();
+        let first = rep.log[0].tps;
+        assert!(
+            rep.final_tps() > 3.0 * first,
+            "TPS {first} -> {}",
+            rep.final_tps()
+        );
+        let p = play(&rep.policy, 4, 9).unwrap();
+        assert!(p.tps > 2.0 * first, "play TPS {}", p.tps);
+    }
+}

@@ -1,0 +1,142 @@
+//! The policy: a Gaussian over actions whose mean is the actor network and whose log standard
+//! deviation is state-independent, with the critic and the observation normaliser beside it, as
+//! `policy.json` holds it; and [`play`], which runs it with deterministic actions.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::TrainError;
+use super::nn::{Cache, Mlp};
+use super::norm::RunningNorm;
+use sdkre_tasks::StepResult;
+
+/// ln(2π).
+pub(super) const LOG_2PI: f32 = 1.837_877_1;
+
+/// Log-density of action `a` under a diagonal Gaussian with mean `mu` and log-std `log_std`.
+pub(super) fn gaussian_logp(a: &[f32], mu: &[f32], log_std: &[f32]) -> f32 {
+    let mut s = 0.0;
+    for j in 0..a.len() {
+        let z = (a[j] - mu[j]) * (-log_std[j]).exp();
+        s += -0.5 * z * z - log_std[j] - 0.5 * LOG_2PI;
+    }
+    s
+}
+
+/// A trained policy: what `policy.json` holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Policy {
+    /// Format tag.
+    pub format: String,
+    /// Task identifier.
+    pub task: String,
+    /// Iteration of the checkpoint.
+    pub iteration: u64,
+    /// Env-steps of the checkpoint.
+    pub env_steps: u64,
+    /// The actor network (outputs action means).
+    pub actor: Mlp,
+    /// The critic network.
+    pub critic: Mlp,
+    /// Log standard deviation per action dimension.
+    pub log_std: Vec<f32>,
+    /// Observation normaliser (identity when normalisation is off).
+    pub obs_norm: Option<RunningNorm>,
+    /// Clip of normalised observations.
+    pub obs_clip: f32,
+}
+
+/// The checkpoint format tag.
+pub const POLICY_FORMAT: &str = "sdkre-policy-v1";
+
+impl Policy {
+    /// Normalises raw observations into `out`.
+    pub fn normalise(&self, raw: &[f32], out: &mut Vec<f32>) {
+        match &self.obs_norm {
+            Some(n) => n.apply(raw, self.obs_clip, out),
+            None => {
+                out.clear();
+                out.extend_from_slice(raw);
+            }
+        }
+    }
+
+    /// Deterministic actions (the Gaussian means) for `n` rows of raw observations.
+    pub fn act_mean(
+        &self,
+        raw: &[f32],
+        n: usize,
+        scratch: &mut Vec<f32>,
+        cache: &mut Cache,
+    ) -> Vec<f32> {
+        self.normalise(raw, scratch);
+        self.actor.forward(scratch, n, cache);
+        cache.output().to_vec()
+    }
+
+    /// Loads a checkpoint.
+    pub fn load(path: &Path) -> Result<Policy, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let p: Policy = serde_json::from_str(&text)
+            .map_err(|e| format!("{} is not a policy checkpoint: {e}", path.display()))?;
+        if p.format != POLICY_FORMAT {
+            return Err(format!(
+                "{} has format `{}`, expected `{POLICY_FORMAT}`",
+                path.display(),
+                p.format
+            ));
+        }
+        Ok(p)
+    }
+}
+
+/// The result of evaluating a policy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlayReport {
+    /// Task identifier.
+    pub task: String,
+    /// TPS of each finished episode.
+    pub episodes: Vec<f64>,
+    /// Their mean.
+    pub tps: f64,
+}
+
+/// Runs `episodes` episodes of the policy's task with deterministic (mean) actions, one env per
+/// episode, and reports their TPS.
+pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, TrainError> {
+    let episodes = episodes.max(1);
+    let mut task = sdkre_tasks::make(&policy.task, episodes, 1)?;
+    let spec = task.spec().clone();
+    if policy.actor.input() != spec.obs_width() || policy.actor.output() != spec.act_dim {
+        return Err(TrainError::Config(format!(
+            "the policy maps {} observations to {} actions but {} has {} and {}",
+            policy.actor.input(),
+            policy.actor.output(),
+            spec.name,
+            spec.obs_width(),
+            spec.act_dim
+        )));
+    }
+    task.reset(seed);
+    let mut done = vec![None; episodes];
+    let (mut scratch, mut cache, mut sr) = (Vec::new(), Cache::default(), StepResult::default());
+    for _ in 0..=spec.max_episode_steps {
+        let actions = policy.act_mean(task.observations(), episodes, &mut scratch, &mut cache);
+        task.step(&actions, &mut sr)?;
+        for &(env, tps) in &sr.episodes {
+            done[env].get_or_insert(tps);
+        }
+        if done.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    let eps: Vec<f64> = done.into_iter().map(|d| d.unwrap_or(f64::NAN)).collect();
+    let tps = eps.iter().sum::<f64>() / eps.len() as f64;
+    Ok(PlayReport {
+        task: policy.task.clone(),
+        episodes: eps,
+        tps,
+    })
+}
