@@ -78,7 +78,47 @@ fn build_then_eval_matches_the_native_reward() {
         sandboxed["values"], native["values"],
         "sandboxed and native rewards must agree"
     );
-    assert!(sandboxed["values"]["fail_penalty"]["min"].as_f64().unwrap() <= 0.0);
+    // The statistics are those of the reward over the same random rollouts, computed here.
+    let mut roll = sdkre_tasks::RandomRollout::new("cart-pole", 16, 0).unwrap();
+    let mut reward = sdkre::compiler::native::human::native("cart-pole").unwrap();
+    let names = reward.units().to_vec();
+    let mut out = sdkre::reward::RewardOutput::default();
+    let mut stats = vec![(0.0f64, f64::INFINITY, f64::NEG_INFINITY); names.len() + 1];
+    for _ in 0..30 {
+        let rows = roll.step().unwrap().rows.clone();
+        reward.compute(&rows, 16, &mut out).unwrap();
+        for (u, st) in stats.iter_mut().enumerate() {
+            let vals = if u == 0 {
+                &out.total[..]
+            } else {
+                out.unit(u - 1)
+            };
+            for &v in vals {
+                st.0 += v as f64;
+                st.1 = st.1.min(v as f64);
+                st.2 = st.2.max(v as f64);
+            }
+        }
+    }
+    for (name, st) in std::iter::once("total")
+        .chain(names.iter().map(String::as_str))
+        .zip(&stats)
+    {
+        let got = &sandboxed["values"][name];
+        assert!(
+            (got["mean"].as_f64().unwrap() - st.0 / 480.0).abs() < 1e-9,
+            "{name}: {got}"
+        );
+        // (JSON keeps 17 digits; serde_json's parser may miss the last bit.)
+        assert!(
+            (got["min"].as_f64().unwrap() - st.1).abs() < 1e-12,
+            "{name}: {got}"
+        );
+        assert!(
+            (got["max"].as_f64().unwrap() - st.2).abs() < 1e-12,
+            "{name}: {got}"
+        );
+    }
     // A component built for one task is refused by another.
     let o = run(&["eval", p(&wasm), "--task", "ball-balance"]);
     assert_eq!(o.code, 1);
@@ -280,15 +320,49 @@ fn train_writes_log_config_and_policy_and_play_evaluates_it() {
             rows[1]
         );
     }
-    assert!(rows[1]["units"]["upright_reward"].as_f64().unwrap() > 0.0);
-    assert!(rows[1]["losses"]["value"].as_f64().unwrap().is_finite());
+    // Unit means land under their own names: upright is 1 - angle^2 near 1, the velocity
+    // penalties are small negatives, the fail penalty is -2 times the share of failed steps.
+    let units = rows[1]["units"].as_object().unwrap();
+    let mut names: Vec<&str> = units.keys().map(String::as_str).collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "cart_vel_penalty",
+            "fail_penalty",
+            "pole_vel_penalty",
+            "upright_reward"
+        ]
+    );
+    let unit = |n: &str| units[n].as_f64().unwrap();
+    assert!((0.9..=1.0).contains(&unit("upright_reward")), "{units:?}");
+    assert!((-0.1..0.0).contains(&unit("cart_vel_penalty")), "{units:?}");
+    assert!((-0.1..0.0).contains(&unit("pole_vel_penalty")), "{units:?}");
+    assert!((-2.0..0.0).contains(&unit("fail_penalty")), "{units:?}");
+    // A mean half squared error, and a share of explained variance.
+    assert!(rows[1]["losses"]["value"].as_f64().unwrap() > 0.0);
+    assert!(rows[1]["explained_variance"].as_f64().unwrap() <= 1.0);
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(cfg["ppo"]["clip"].as_f64().unwrap(), 0.2f32 as f64);
     let play: serde_json::Value =
         serde_json::from_str(&ok(&["play", p(&out), "--episodes", "3", "--json"]).stdout).unwrap();
-    assert_eq!(play["episodes"].as_array().unwrap().len(), 3);
-    assert!(play["tps"].as_f64().unwrap() >= 1.0);
+    // Cart-pole's TPS is the steps the pole stayed up: whole numbers from 1 to 500, whose mean
+    // play reports; deterministic actions make a second play the same.
+    let eps: Vec<f64> = play["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(eps.len(), 3);
+    for e in &eps {
+        assert!(e.fract() == 0.0 && (1.0..=500.0).contains(e), "{eps:?}");
+    }
+    assert_eq!(play["tps"].as_f64().unwrap(), eps.iter().sum::<f64>() / 3.0);
+    let replay: serde_json::Value =
+        serde_json::from_str(&ok(&["play", p(&out), "--episodes", "3", "--json"]).stdout).unwrap();
+    assert_eq!(replay, play);
     // Same seed, one thread: the same run, bit for bit (timings aside).
     let again = d.path().join("again");
     ok(&[

@@ -50,8 +50,26 @@ fn offline_evolve_runs_to_the_end_and_a_killed_run_resumes_identically() {
     let s = json(&whole.join("summary.json"));
     assert_eq!(s["finished"], true);
     assert_eq!(s["per_iteration"].as_array().unwrap().len(), 2);
-    assert!(s["best_tps"].as_f64().unwrap() > 0.0);
-    assert!(whole.join("best_reward.rs").exists());
+    // The best is the fittest candidate of the run, and best_reward.rs is its source.
+    let all = fitness(&whole);
+    let fittest = all
+        .iter()
+        .flatten()
+        .cloned()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(s["best_tps"].as_f64().unwrap(), fittest, "{all:?}");
+    let (bi, bj) = (
+        s["best_at"][0].as_u64().unwrap(),
+        s["best_at"][1].as_u64().unwrap(),
+    );
+    assert_eq!(
+        json(&whole.join(format!("iter_{bi:02}/cand_{bj:02}/result.json")))["fitness"].as_f64(),
+        Some(fittest)
+    );
+    assert_eq!(
+        std::fs::read(whole.join("best_reward.rs")).unwrap(),
+        std::fs::read(whole.join(format!("iter_{bi:02}/cand_{bj:02}/reward.rs"))).unwrap()
+    );
     assert!(
         !json(&whole.join("kb.json"))["records"]
             .as_array()
@@ -139,10 +157,38 @@ fn offline_evolve_runs_to_the_end_and_a_killed_run_resumes_identically() {
     let o = run(&[&["evolve"][..], TINY, &["--out", cut.to_str().unwrap()]].concat());
     assert_eq!(o.code, 1);
     assert!(o.stderr.contains("already holds a run"), "{}", o.stderr);
+
+    // A damaged run file is an error naming it, never silently redone. Iteration 2 is made
+    // unfinished again (no record), so resuming reads its candidates' files.
+    std::fs::remove_file(cut.join("iter_02/record.json")).unwrap();
+    let result = cut.join("iter_02/cand_01/result.json");
+    let good = std::fs::read(&result).unwrap();
+    std::fs::write(&result, "{ not json").unwrap();
+    let o = run(&["evolve", "--resume", cut.to_str().unwrap()]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("error[io]:")
+            && o.stderr.contains("cand_01/result.json")
+            && o.stderr.contains("delete it to redo"),
+        "{}",
+        o.stderr
+    );
+    std::fs::write(&result, good).unwrap();
+    std::fs::remove_file(cut.join("iter_02/cand_02/result.json")).unwrap();
+    std::fs::write(cut.join("iter_02/cand_02/reply.md"), [0xff, 0xfe, b'x']).unwrap();
+    let o = run(&["evolve", "--resume", cut.to_str().unwrap()]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("error[io]:") && o.stderr.contains("cand_02/reply.md"),
+        "{}",
+        o.stderr
+    );
 }
 
 const GOOD: &str = "Here is a reward.\n\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let upright_reward = 1.0 - o.pole_angle * o.pole_angle;\n    let cart_penalty = -0.05 * o.cart_pos.abs();\n    let total = upright_reward + cart_penalty;\n    (total, rew_dict! { \"upright_reward\" => upright_reward, \"cart_penalty\" => cart_penalty })\n}\n```\n";
 const NO_CODE: &str = "I am sorry, I cannot write code today.";
+/// Trains, but names no unit in any form the decoupler knows.
+const NO_UNITS: &str = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let upright = 1.0 - o.pole_angle.abs();\n    (upright, RewDict::empty())\n}\n```\n";
 const BAD_RUST: &str = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let x: f32 = o.no_such_field;\n    (x, rew_dict! { \"x\" => x })\n}\n```";
 
 fn llm_config(dir: &Path, server: &Server, extra: &str) -> String {
@@ -166,7 +212,7 @@ fn the_llm_proposer_drives_the_loop_through_retries_and_bad_replies() {
         Canned::choices(&[(GOOD, "stop")]).slow(Duration::from_secs(4)),
         Canned::choices(&[
             (GOOD, "stop"),
-            (GOOD, "stop"),
+            (NO_UNITS, "stop"),
             (GOOD, "stop"),
             (GOOD, "stop"),
         ]),
@@ -264,6 +310,14 @@ fn the_llm_proposer_drives_the_loop_through_retries_and_bad_replies() {
         second.contains("error[compile]") && second.contains("no_such_field"),
         "{second}"
     );
+    // A reward that trains but cannot be decoupled keeps its fitness and says why it has no
+    // scored units.
+    let nd = json(&out.join("iter_02/cand_01/result.json"));
+    assert!(nd["fitness"].as_f64().is_some(), "{nd}");
+    assert!(nd["error"].is_null(), "{nd}");
+    assert_eq!(nd["units"].as_array().unwrap().len(), 0, "{nd}");
+    assert_eq!(nd["warnings"][0]["stage"], "decouple", "{nd}");
+    assert_eq!(nd["warnings"][0]["category"], "decouple", "{nd}");
     let usage = json(&out.join("iter_01/cand_00/usage.json"));
     assert_eq!(usage["prompt_tokens"], 321);
     assert_eq!(json(&out.join("summary.json"))["finished"], true);
@@ -487,4 +541,51 @@ fn concurrent_requests_serve_samples_when_n_is_off() {
                 .is_some()
         );
     }
+}
+
+/// A proposer that fails every candidate the way the offline proposer does.
+struct Refusing;
+
+impl sdkre::proposers::Proposer for Refusing {
+    fn describe(&self) -> String {
+        "refusing".into()
+    }
+    fn propose(
+        &mut self,
+        _: &sdkre::proposers::Request,
+        indices: &[u32],
+    ) -> Vec<Result<sdkre::proposers::Proposal, sdkre::proposers::ProposeError>> {
+        indices
+            .iter()
+            .map(|_| {
+                Err(sdkre::proposers::ProposeError::offline(
+                    "no units for this task",
+                ))
+            })
+            .collect()
+    }
+}
+
+#[test]
+fn a_run_whose_proposals_all_fail_reports_the_proposers_own_category() {
+    let d = tmp();
+    let cfg = sdkre::evolve::EvolveConfig {
+        iterations: 1,
+        samples: 2,
+        ..Default::default()
+    };
+    let run = sdkre::evolve::Run::create(d.path(), cfg).unwrap();
+    let e = run
+        .run_with(
+            &mut Refusing,
+            &|_| {},
+            crate::util::compiler(),
+            crate::util::sandbox(),
+        )
+        .unwrap_err();
+    assert_eq!(e.category(), "propose", "{e}");
+    assert!(e.to_string().contains("no units for this task"), "{e}");
+    let r = json(&d.path().join("iter_01/cand_01/result.json"));
+    assert_eq!(r["error"]["category"], "propose", "{r}");
+    assert_eq!(r["error"]["stage"], "propose", "{r}");
 }

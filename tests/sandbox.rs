@@ -96,6 +96,7 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
         "infinite_loop",
         "memory_bomb",
         "recursion",
+        "shadow_stack",
         "panic",
         "nan_output",
         "wrong_length",
@@ -154,6 +155,9 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
                 "{got:?}"
             ),
             "fs_import" => assert!(got.to_string().contains("wasi:filesystem"), "{got}"),
+            "recursion" | "shadow_stack" => {
+                assert!(matches!(got, RewardError::Stack), "{name}: {got:?}")
+            }
             // WASI p2 exit carries only success or failure: exit(3) arrives as exit(1).
             "exit" => assert!(got.to_string().contains("called exit(1)"), "{got}"),
             _ => {}

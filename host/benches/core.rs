@@ -101,8 +101,9 @@ fn kb(n: usize) -> KnowledgeBase {
 }
 
 fn benches(c: &mut Criterion) {
+    let code = sdkre::compiler::unwrap::extract_code(REPLY).unwrap();
     c.bench_function("decouple: 5-unit LLM reply", |b| {
-        b.iter(|| sdkre::core::decouple::decouple(std::hint::black_box(REPLY)).unwrap())
+        b.iter(|| sdkre::core::decouple::decouple(std::hint::black_box(&code)).unwrap())
     });
     let rows = log(10, 500);
     let cfg = ScoreConfig::default();

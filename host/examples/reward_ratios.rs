@@ -28,8 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: reward_ratios TASK [COMPONENT.wasm ...]".into());
     };
     let obs = sdkre_tasks::RandomRollout::new(task, ENVS, 1)?.rows_after(20)?;
-    let mut native =
-        sdkre::compiler::native::human::native(task).ok_or("no human reward for this task")?;
+    let mut native = sdkre::compiler::native::human::native(task)?;
     let mut reference = RewardOutput::default();
     native.compute(&obs, ENVS, &mut reference)?;
 

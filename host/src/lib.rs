@@ -42,7 +42,7 @@
 //! | module | owns |
 //! |---|---|
 //! | [`reward`] | the contract every reward meets wherever it runs: [`RewardFn`], outputs, errors, unit names |
-//! | [`sandbox`] | the only wasmtime user: engine, limits, linking, traps, reward and unit plugins |
+//! | [`sandbox`] | the only part that runs WebAssembly: engine, limits, linking, traps, reward and unit plugins |
 //! | [`compiler`] | untrusted text → component: reply unwrapping, validation, the rustc jail, SDK, cache |
 //! | [`trainer`] | PPO on a task with any [`RewardFn`], and its training log |
 //! | [`core`] | SD-KRE's pure parts: decoupling, unit scoring, the knowledge base |

@@ -1,7 +1,7 @@
 //! The generated crate roots around a candidate (`export_reward!`) and around a unit
-//! (`export_unit!`), and the reward source a unit's snippet is compiled as.
+//! (`export_unit!`).
 
-use super::{CompileError, Target};
+use super::Target;
 
 /// The generated crate root around a candidate.
 pub(super) fn glue(units: &[String], target: &Target) -> String {
@@ -34,36 +34,6 @@ pub(super) fn unit_glue(name: &str, target: &Target) -> String {
         task = target.task,
         hash = target.layout_hash,
     )
-}
-
-/// The reward source a unit's snippet is compiled as: the snippet, and a `compute_reward`
-/// returning its last function's value as both the total and the one unit.
-pub fn unit_source(name: &str, snippet: &str) -> Result<String, CompileError> {
-    static RE_FN: std::sync::LazyLock<regex::Regex> = std::sync::LazyLock::new(|| {
-        regex::Regex::new(r"(?m)^\s*fn\s+([A-Za-z_][A-Za-z0-9_]*)\s*\(").expect("re")
-    });
-    let valid = !name.is_empty()
-        && name.len() <= 64
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !valid {
-        return Err(CompileError::Unit(format!(
-            "unit name {name:?} is not 1-64 characters of [A-Za-z0-9_]"
-        )));
-    }
-    let masked = crate::util::scan::mask(snippet);
-    let f = RE_FN
-        .captures_iter(&masked)
-        .last()
-        .map(|c| c[1].to_string())
-        .ok_or_else(|| {
-            CompileError::Unit(format!(
-                "the snippet of unit `{name}` has no `fn {name}(o: &Obs) -> f32`"
-            ))
-        })?;
-    Ok(format!(
-        "{}\n\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n    let v = {f}(o);\n    (v, rew_dict! {{ {name:?} => v }})\n}}\n",
-        snippet.trim_end()
-    ))
 }
 
 #[cfg(test)]

@@ -41,7 +41,6 @@ use toolchain::{SetupError, Toolchain};
 use unwrap::{ExtractError, extract_code};
 use validate::{Rejection, validate};
 
-pub use glue::unit_source;
 pub use rustc::RUSTC_FLAGS;
 
 /// Why a reward source did not become a component. [`CompileError::category`] gives the
@@ -237,16 +236,17 @@ impl Compiler {
         self.compile_world(source, target, None)
     }
 
-    /// Compiles a knowledge-base unit's standalone snippet (helpers, constants and the unit's
-    /// own `fn NAME(o: &Obs) -> f32`, written last) into a component of the `unit` world, through
-    /// the same validator: the snippet is wrapped in a `compute_reward` whose total is the unit.
+    /// Compiles a unit named `name` into a component of the `unit` world, through the same
+    /// validator: `source` is a reward source whose total is the unit's value
+    /// ([`crate::core::snippet::unit_source`] makes one from a knowledge-base snippet).
     pub fn compile_unit(
         &self,
         name: &str,
-        snippet: &str,
+        source: &str,
         target: &Target,
     ) -> Result<Compiled, CompileError> {
-        self.compile_world(&unit_source(name, snippet)?, target, Some(name))
+        crate::reward::check_unit_name(name).map_err(CompileError::Unit)?;
+        self.compile_world(source, target, Some(name))
     }
 
     fn compile_world(

@@ -86,8 +86,39 @@ macro_rules! human {
     };
 }
 
+/// Why a native human reward could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum NativeError {
+    /// No native build exists for the task.
+    #[error(
+        "no native human reward for `{0}` (native builds exist for the built-in tasks' human rewards)"
+    )]
+    NoHumanReward(String),
+    /// The human reward's source did not pass validation.
+    #[error("the human reward of `{task}` was refused by the validator:\n{rejection}")]
+    Rejected {
+        /// The task.
+        task: String,
+        /// Why.
+        rejection: crate::compiler::validate::Rejection,
+    },
+}
+
+impl NativeError {
+    /// `input` for a task without a native build, `validate` for a refused source.
+    pub fn category(&self) -> &'static str {
+        match self {
+            NativeError::NoHumanReward(_) => "input",
+            NativeError::Rejected { .. } => "validate",
+        }
+    }
+}
+
 /// The human-designed rewards of `guests/human/`, built natively.
 pub mod human {
+    use super::{NativeError, NativeReward};
+    use crate::reward::RewardFn;
+
     human!(cart_pole, "cart-pole", "../../../guests/human/cart_pole.rs");
     human!(
         ball_balance,
@@ -113,18 +144,42 @@ pub mod human {
     }
 
     /// The native build of a task's human reward.
-    pub fn native(task: &str) -> Option<Box<dyn crate::reward::RewardFn + Send>> {
-        let units = crate::compiler::validate::validate(source(task)?)
-            .ok()?
+    pub fn native(task: &str) -> Result<Box<dyn RewardFn + Send>, NativeError> {
+        let source = source(task).ok_or_else(|| NativeError::NoHumanReward(task.to_string()))?;
+        build(task, source)
+    }
+
+    /// The native build of `task`'s compiled-in reward function, with the unit names the
+    /// validator finds in `source` (the same names a component of that source reports).
+    fn build(task: &str, source: &str) -> Result<Box<dyn RewardFn + Send>, NativeError> {
+        let units = crate::compiler::validate::validate(source)
+            .map_err(|rejection| NativeError::Rejected {
+                task: task.to_string(),
+                rejection,
+            })?
             .units;
-        Some(match task {
-            "cart-pole" => Box::new(super::NativeReward::new(cart_pole::compute_reward, &units)),
-            "ball-balance" => Box::new(super::NativeReward::new(
-                ball_balance::compute_reward,
-                &units,
-            )),
-            "quadcopter" => Box::new(super::NativeReward::new(quadcopter::compute_reward, &units)),
-            _ => return None,
+        Ok(match task {
+            "cart-pole" => Box::new(NativeReward::new(cart_pole::compute_reward, &units)),
+            "ball-balance" => Box::new(NativeReward::new(ball_balance::compute_reward, &units)),
+            "quadcopter" => Box::new(NativeReward::new(quadcopter::compute_reward, &units)),
+            _ => return Err(NativeError::NoHumanReward(task.to_string())),
         })
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn a_task_without_a_human_reward_and_a_refused_source_are_told_apart() {
+            let e = native("no-such-task").err().unwrap();
+            assert_eq!(e.category(), "input");
+            assert!(e.to_string().contains("no native human reward"), "{e}");
+            let bad = "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { unsafe { (0.0, rew_dict! {}) } }";
+            let e = build("cart-pole", bad).err().unwrap();
+            assert_eq!(e.category(), "validate");
+            assert!(e.to_string().contains("[unsafe]"), "{e}");
+            assert!(native("cart-pole").is_ok());
+        }
     }
 }

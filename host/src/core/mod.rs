@@ -5,3 +5,4 @@
 pub mod decouple;
 pub mod kb;
 pub mod score;
+pub mod snippet;

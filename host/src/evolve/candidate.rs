@@ -117,7 +117,7 @@ impl Run {
         write_bytes(&cdir.join("reward.rs"), code.as_bytes())?;
         let t = Instant::now();
         let decoupled = if cfg.decouple {
-            match crate::core::decouple::decouple_source(&code) {
+            match crate::core::decouple::decouple(&code) {
                 Ok(d) => Some(d),
                 Err(e) => {
                     res.warnings.push(error(

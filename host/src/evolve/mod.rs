@@ -116,19 +116,31 @@ impl Run {
         }
     }
 
-    /// Runs (or resumes) the loop to the end.
+    /// Runs (or resumes) the loop to the end, with the default compiler cache and a sandbox of
+    /// its own.
     pub fn run(
         &self,
         proposer: &mut dyn Proposer,
         events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<Summary, EvolveError> {
+        let sandbox = Sandbox::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
+        let compiler = Compiler::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
+        self.run_with(proposer, events, &compiler, &sandbox)
+    }
+
+    /// Runs (or resumes) the loop to the end with the given compiler and sandbox.
+    pub fn run_with(
+        &self,
+        proposer: &mut dyn Proposer,
+        events: &(dyn Fn(Event<'_>) + Sync),
+        compiler: &Compiler,
+        sandbox: &Sandbox,
     ) -> Result<Summary, EvolveError> {
         let cfg = &self.config;
         let spec = (sdkre_tasks::entry(&cfg.task)
             .map_err(|e| EvolveError::Config(e.to_string()))?
             .spec)();
         let target = Target::of(&spec);
-        let sandbox = Sandbox::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
-        let compiler = Compiler::new().map_err(|e| EvolveError::Setup(e.to_string()))?;
         let mut kb = self.initial_kb()?;
         let mut records: Vec<IterationRecord> = Vec::new();
         let mut best: Option<Best> = None;
@@ -170,7 +182,7 @@ impl Run {
             let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
             it_times.propose += t.elapsed().as_secs_f64();
 
-            for (j, r) in self.candidates(i, replies, &target, &compiler, &sandbox, events)? {
+            for (j, r) in self.candidates(i, replies, &target, compiler, sandbox, events)? {
                 results[j as usize] = Some(r);
             }
             let results: Vec<CandidateResult> =

@@ -3,13 +3,16 @@
 use std::path::Path;
 
 use super::{MANIFEST_FORMAT, Manifest, UnitError, manifest_path, spec_of};
-use crate::compiler::{Compiler, Target};
+use crate::compiler::{CompileError, Compiler, Target};
 use crate::core::kb::Record;
 
 /// Compiles a KB record into `out` (a `unit` component) and writes its manifest beside it.
 pub fn export(record: &Record, compiler: &Compiler, out: &Path) -> Result<Manifest, UnitError> {
     let spec = spec_of(&record.task)?;
-    let compiled = compiler.compile_unit(&record.name, &record.snippet, &Target::of(&spec))?;
+    let source = crate::core::snippet::unit_source(&record.name, &record.snippet).map_err(|e| {
+        UnitError::Compile(CompileError::Unit(format!("unit `{}`: {e}", record.name)))
+    })?;
+    let compiled = compiler.compile_unit(&record.name, &source, &Target::of(&spec))?;
     let m = Manifest {
         format: MANIFEST_FORMAT.into(),
         name: record.name.clone(),

@@ -81,9 +81,13 @@ pub fn open_reward(
         if what != "human" {
             return Err(OpenError::Input("--native runs only the built-in human rewards (`--reward human`); candidates always run sandboxed".into()));
         }
-        let n = crate::compiler::native::human::native(task)
-            .ok_or_else(|| OpenError::Input(format!("no native human reward for `{task}`")))?;
-        return Ok(Opened::Native(n));
+        return match crate::compiler::native::human::native(task) {
+            Ok(n) => Ok(Opened::Native(n)),
+            Err(crate::compiler::native::NativeError::Rejected { rejection, .. }) => {
+                Err(OpenError::Compile(CompileError::Rejected(rejection)))
+            }
+            Err(e) => Err(OpenError::Input(e.to_string())),
+        };
     }
     let target = Target::of(&spec);
     if what.ends_with(".toml") {

@@ -184,6 +184,37 @@ pub fn split_top_level(m: &str, from: usize, to: usize, sep: u8) -> Vec<(usize, 
     out
 }
 
+/// Source with its comments removed, as a person would: a line left empty by the removal goes,
+/// trailing spaces go, everything else (string contents included) stays as written.
+pub fn strip_comments(src: &str) -> String {
+    let classes = classify(src);
+    let mut out = String::with_capacity(src.len());
+    let mut line = String::new();
+    let mut had_comment = false;
+    let flush = |line: &mut String, had_comment: &mut bool, out: &mut String, newline: bool| {
+        let kept = line.trim_end();
+        if !(kept.trim().is_empty() && *had_comment) {
+            out.push_str(kept);
+            if newline {
+                out.push('\n');
+            }
+        }
+        line.clear();
+        *had_comment = false;
+    };
+    for (i, c) in src.char_indices() {
+        if c == '\n' {
+            flush(&mut line, &mut had_comment, &mut out, true);
+        } else if classes[i] == Class::Comment {
+            had_comment = true;
+        } else {
+            line.push(c);
+        }
+    }
+    flush(&mut line, &mut had_comment, &mut out, false);
+    out
+}
+
 /// Source with comments removed and whitespace reduced to what separates two identifier
 /// characters: the same code written with other spacing or comments normalises identically.
 pub fn normalize_code(src: &str) -> String {
@@ -211,6 +242,15 @@ pub fn normalize_code(src: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn comments_are_stripped_and_strings_kept() {
+        assert_eq!(
+            strip_comments("a // one\n// two\n  b /* three */ + \"// not\"\n\nc"),
+            "a\n  b  + \"// not\"\n\nc"
+        );
+        assert_eq!(strip_comments("x /* multi\nline */ y"), "x\n y");
+    }
 
     #[test]
     fn masks_comments_and_literals_keeping_length() {

@@ -23,7 +23,9 @@ pub fn run(a: DecoupleArgs) -> Outcome {
 
 fn decouple(file: &Path, json: bool) -> Outcome {
     let text = read_text(file)?;
-    let d = sdkre::core::decouple::decouple(&text).map_err(|e| Failure::work("decouple", e))?;
+    let code = sdkre::compiler::unwrap::extract_code(&text)
+        .map_err(|e| Failure::work("extract", format!("{}: {e}", file.display())))?;
+    let d = sdkre::core::decouple::decouple(&code).map_err(|e| Failure::work("decouple", e))?;
     if json {
         print_json(&serde_json::to_value(&d).expect("json"));
     } else {

@@ -139,7 +139,11 @@ fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
     Ok(match c.proposer {
         // The human baseline proposes nothing; no endpoint is needed for it.
         _ if c.mode == Mode::Human => Box::new(Offline::new(c.seed)),
-        ProposerKind::Offline => Box::new(Offline::new(c.seed)),
+        ProposerKind::Offline => {
+            sdkre::proposers::offline::check_task(&c.task)
+                .map_err(|e| Failure::work(&e.category, e.message))?;
+            Box::new(Offline::new(c.seed))
+        }
         ProposerKind::Llm => Box::new(
             sdkre::proposers::llm::Llm::new(c.llm.clone()).map_err(|e| Failure::work("llm", e))?,
         ),

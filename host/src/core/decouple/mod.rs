@@ -25,8 +25,7 @@ use std::sync::LazyLock;
 use regex::Regex;
 use serde::{Deserialize, Serialize};
 
-use crate::compiler::unwrap::{ExtractError, extract_code};
-use crate::util::scan::{mask, matching_close, slice, split_top_level};
+use crate::util::scan::{mask, matching_close, slice, split_top_level, strip_comments};
 use text::{brace_depths, enclosing_open, idents, top_level_assign, top_level_items};
 
 /// One Reward Structural Unit found in a reward.
@@ -53,8 +52,6 @@ pub struct Decoupled {
 /// Why decoupling found nothing.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum DecoupleError {
-    /// No code could be taken from the text.
-    Extract(ExtractError),
     /// The code has no `fn compute_reward` with a body.
     NoFunction,
     /// None of the three stages found a unit.
@@ -64,7 +61,6 @@ pub enum DecoupleError {
 impl fmt::Display for DecoupleError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            DecoupleError::Extract(e) => write!(f, "{e}"),
             DecoupleError::NoFunction => write!(f, "no `fn compute_reward` with a body was found"),
             DecoupleError::NoUnits => write!(
                 f,
@@ -98,14 +94,9 @@ static RE_HEURISTIC: LazyLock<Regex> = LazyLock::new(|| {
     Regex::new(r"^(?:reward_[A-Za-z0-9_]+|penalty_[A-Za-z0-9_]+|[A-Za-z0-9_]+_reward|[A-Za-z0-9_]+_penalty)$").unwrap()
 });
 
-/// Decouples a reward source or a whole reply (its fenced code block is taken first).
-pub fn decouple(text: &str) -> Result<Decoupled, DecoupleError> {
-    let code = extract_code(text).map_err(DecoupleError::Extract)?;
-    decouple_source(&code)
-}
-
-/// Decouples reward source code.
-pub fn decouple_source(src: &str) -> Result<Decoupled, DecoupleError> {
+/// Decouples reward source code (a reply's code block is taken out first by
+/// [`crate::compiler::unwrap::extract_code`]).
+pub fn decouple(src: &str) -> Result<Decoupled, DecoupleError> {
     let m = mask(src);
     let ctx = Context::new(src, &m)?;
     if let Some(units) = ctx.stage1() {
@@ -179,8 +170,10 @@ impl<'a> Context<'a> {
         Ok(ctx)
     }
 
-    fn text(&self, a: usize, b: usize) -> &'a str {
-        slice(self.src, a, b).trim()
+    /// The source between two positions of the mask (never inside a comment or a literal),
+    /// with its comments stripped and trimmed.
+    fn text(&self, a: usize, b: usize) -> String {
+        strip_comments(slice(self.src, a, b)).trim().to_string()
     }
 
     /// Splits the body into top-level statements; the tail expression is the last one.
@@ -380,14 +373,20 @@ impl<'a> Context<'a> {
             let Some(arrow) = entry.find("=>") else {
                 continue;
             };
-            let key = self.text(a, a + arrow);
-            let name = key.trim_matches('"').trim().to_string();
-            let valid =
-                !name.is_empty() && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            if !valid || units.iter().any(|u| u.name == name) {
+            // The key is the string literal before `=>`: its quotes survive masking, so comments
+            // around it (the mask blanks them) cannot be mistaken for it.
+            let key = &entry[..arrow];
+            let (Some(q1), Some(q2)) = (key.find('"'), key.rfind('"')) else {
+                continue;
+            };
+            if q2 <= q1 {
                 continue;
             }
-            let value = self.text(a + arrow + 2, b).to_string();
+            let name = slice(self.src, a + q1 + 1, a + q2).to_string();
+            if !crate::reward::is_valid_unit_name(&name) || units.iter().any(|u| u.name == name) {
+                continue;
+            }
+            let value = self.text(a + arrow + 2, b);
             let expr = self
                 .resolve_bare_ident(&value, stmt_index)
                 .unwrap_or_else(|| value.clone());

@@ -64,7 +64,7 @@ impl Context<'_> {
         let mut out = String::new();
         for (k, it) in self.items.iter().enumerate() {
             if used[k] {
-                out.push_str(self.text(it.start, it.end));
+                out.push_str(&self.text(it.start, it.end));
                 out.push_str("\n\n");
             }
         }
@@ -76,7 +76,7 @@ impl Context<'_> {
         for (i, s) in self.stmts.iter().enumerate() {
             if include[i] {
                 out.push_str("    ");
-                out.push_str(self.text(s.start, s.end));
+                out.push_str(&self.text(s.start, s.end));
                 out.push('\n');
             }
         }

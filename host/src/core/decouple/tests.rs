@@ -154,10 +154,7 @@ fn nothing_found_is_an_error() {
         decouple("```rust\nfn other() {}\n```"),
         Err(DecoupleError::NoFunction)
     );
-    assert!(matches!(
-        decouple("no code here"),
-        Err(DecoupleError::Extract(_))
-    ));
+    assert_eq!(decouple("no code here"), Err(DecoupleError::NoFunction));
 }
 
 #[test]

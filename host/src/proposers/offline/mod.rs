@@ -33,17 +33,30 @@ struct Library {
     unit: Vec<LibraryUnit>,
 }
 
-/// The unit library of a task.
-pub fn library(task: &str) -> Vec<LibraryUnit> {
+/// The unit library of a task, when the offline proposer has one.
+pub fn library(task: &str) -> Option<Vec<LibraryUnit>> {
     let text = match task {
         "cart-pole" => include_str!("../../../offline/cart-pole.toml"),
         "ball-balance" => include_str!("../../../offline/ball-balance.toml"),
         "quadcopter" => include_str!("../../../offline/quadcopter.toml"),
-        _ => return Vec::new(),
+        _ => return None,
     };
-    toml::from_str::<Library>(text)
-        .expect("built-in unit library parses")
-        .unit
+    Some(
+        toml::from_str::<Library>(text)
+            .expect("built-in unit library parses")
+            .unit,
+    )
+}
+
+/// Refuses a task the offline proposer has no unit library for, saying what to do instead.
+pub fn check_task(task: &str) -> Result<(), ProposeError> {
+    match library(task) {
+        Some(_) => Ok(()),
+        None => Err(ProposeError::offline(format!(
+            "the offline proposer has no unit library for task `{task}` (it has one for \
+             cart-pole, ball-balance and quadcopter); use `--proposer llm`"
+        ))),
+    }
 }
 
 /// A unit as the offline proposer assembles it.
@@ -68,63 +81,26 @@ impl Gen {
     }
 }
 
-static RE_FN: LazyLock<Regex> = LazyLock::new(|| {
-    Regex::new(r"(?m)^\s*(?:pub\s+)?fn\s+(\w+)\s*\(\s*(\w+)\s*:\s*&\s*Obs\s*\)\s*->\s*f32\s*\{")
-        .expect("re")
-});
-static RE_ITEM: LazyLock<Regex> =
-    LazyLock::new(|| Regex::new(r"(?m)^\s*(?:pub\s+)?(fn|const)\s+(\w+)").expect("re"));
 static RE_FLOAT: LazyLock<Regex> =
     LazyLock::new(|| Regex::new(r"\b\d+\.\d+(?:[eE]-?\d+)?\b").expect("re"));
 
-/// Splits a KB snippet into a unit: the body of its last function (the unit's own; the
-/// decoupler writes it after the items it needs) and those items.
+/// A KB snippet as a unit to recombine: the body of its unit function and the items it needs.
 fn from_snippet(name: &str, snippet: &str) -> Option<Gen> {
-    let m = mask(snippet);
-    // Top-level items with their spans.
-    let mut items = Vec::new();
-    for c in RE_ITEM.captures_iter(&m) {
-        let whole = c.get(0)?;
-        let start = whole.start() + (whole.as_str().len() - whole.as_str().trim_start().len());
-        if items
-            .iter()
-            .any(|&(_, _, e): &(String, usize, usize)| start < e)
-        {
-            continue; // nested inside an earlier item
-        }
-        let end = if &c[1] == "fn" {
-            let open = m[whole.end()..].find('{').map(|p| whole.end() + p)?;
-            matching_close(&m, open)? + 1
-        } else {
-            m[whole.end()..].find(';').map(|p| whole.end() + p + 1)?
-        };
-        items.push((c[2].to_string(), start, end));
-    }
-    let fns: Vec<(String, String, usize, usize)> = RE_FN
-        .captures_iter(&m)
-        .filter_map(|c| {
-            let open = c.get(0)?.end() - 1;
-            let close = matching_close(&m, open)?;
-            Some((c[1].to_string(), c[2].to_string(), open, close))
-        })
-        .collect();
-    let last = fns.last()?.clone();
-    let chosen = last.clone();
-    let mut body = snippet[chosen.2 + 1..chosen.3].trim().to_string();
+    let p = crate::core::snippet::parts(snippet).ok()?;
+    let mut body = p.body.to_string();
     // `{ ... }` as the whole body: unwrap, so reuse does not nest blocks.
     while body.starts_with('{') && matching_close(&mask(&body), 0) == Some(body.len() - 1) {
         body = body[1..body.len() - 1].trim().to_string();
     }
-    let support = items
-        .iter()
-        .filter(|(n, _, _)| *n != last.0)
-        .map(|(n, s, e)| (n.clone(), snippet[*s..*e].to_string()))
-        .collect();
     Some(Gen {
         name: name.to_string(),
-        param: chosen.1,
+        param: p.param,
         body,
-        support,
+        support: p
+            .support
+            .into_iter()
+            .map(|(n, t)| (n, t.to_string()))
+            .collect(),
     })
 }
 
@@ -220,10 +196,11 @@ impl Offline {
     }
 
     /// Candidate `index` for `request`, as reply text.
-    pub fn candidate(&self, request: &Request, index: u32) -> String {
+    pub fn candidate(&self, request: &Request, index: u32) -> Result<String, ProposeError> {
+        check_task(&request.task)?;
+        let lib = library(&request.task).expect("checked");
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(((request.iteration as u64) << 32) | index as u64);
-        let lib = library(&request.task);
         let mut units: Vec<Gen> = Vec::new();
         let push = |units: &mut Vec<Gen>, mut g: Gen| {
             let taken = |n: &str, us: &Vec<Gen>| us.iter().any(|u| u.name == n);
@@ -244,21 +221,30 @@ impl Offline {
             }
         };
         let note;
+        let mut skipped = Vec::new();
         if let Some(best) = &request.best_source {
             note =
                 "It mutates the constants of the best reward so far and adds one exploration unit.";
-            if let Ok(d) = crate::core::decouple::decouple(best) {
-                for u in d.units {
-                    if let Some(g) = from_snippet(&u.name, &u.snippet) {
+            let d = crate::core::decouple::decouple(best).map_err(|e| {
+                ProposeError::offline(format!(
+                    "the best reward so far cannot be decoupled ({e}); the offline proposer \
+                     recombines units and has none to start from"
+                ))
+            })?;
+            for u in d.units {
+                match from_snippet(&u.name, &u.snippet) {
+                    Some(g) => {
                         let body = mutate(&g.body, 0.6, &mut rng);
                         push(&mut units, Gen { body, ..g });
                     }
+                    None => skipped.push(u.name),
                 }
             }
         } else if !request.units.is_empty() {
             note = "It keeps the knowledge base's core units, mutates the auxiliary ones, mostly drops the invalid ones, and adds one exploration unit.";
             for u in &request.units {
                 let Some(g) = from_snippet(&u.name, &u.snippet) else {
+                    skipped.push(u.name.clone());
                     continue;
                 };
                 let (keep, p) = match Tier::of(u.score) {
@@ -291,14 +277,21 @@ impl Offline {
             }
         }
         if units.is_empty() {
-            units.push(Gen {
-                name: "alive_reward".into(),
-                param: "o".into(),
-                body: "1.0".into(),
-                support: Vec::new(),
-            });
+            return Err(ProposeError::offline(format!(
+                "no unit to write a candidate from: the library of `{}` and the units shown are all \
+                 unusable",
+                request.task
+            )));
         }
-        render(&units, note)
+        let note = if skipped.is_empty() {
+            note.to_string()
+        } else {
+            format!(
+                "{note} Left out, because their snippets have no `fn NAME(o: &Obs) -> f32`: {}.",
+                skipped.join(", ")
+            )
+        };
+        Ok(render(&units, &note))
     }
 }
 
@@ -318,10 +311,8 @@ impl Proposer for Offline {
         indices
             .iter()
             .map(|&i| {
-                Ok(Proposal {
-                    reply: self.candidate(request, i),
-                    usage: None,
-                })
+                self.candidate(request, i)
+                    .map(|reply| Proposal { reply, usage: None })
             })
             .collect()
     }
@@ -331,6 +322,11 @@ impl Proposer for Offline {
 mod tests {
     use super::*;
     use crate::proposers::UnitRef;
+
+    fn decouple_reply(reply: &str) -> crate::core::decouple::Decoupled {
+        crate::core::decouple::decouple(&crate::compiler::unwrap::extract_code(reply).unwrap())
+            .unwrap()
+    }
 
     fn request(iteration: u32, units: Vec<UnitRef>) -> Request {
         Request {
@@ -345,29 +341,83 @@ mod tests {
     #[test]
     fn libraries_parse_and_every_task_has_one() {
         for t in sdkre_tasks::names() {
-            assert!(library(t).len() >= 5, "{t}");
+            assert!(library(t).unwrap().len() >= 5, "{t}");
         }
+    }
+
+    #[test]
+    fn a_task_without_a_library_is_refused_not_filled_with_a_constant() {
+        let p = Offline::new(0);
+        let mut r = request(1, Vec::new());
+        r.task = "my-robot".into();
+        let e = p.candidate(&r, 0).unwrap_err();
+        assert_eq!(e.category, "propose");
+        assert!(
+            e.message.contains("no unit library for task `my-robot`"),
+            "{}",
+            e.message
+        );
+        assert!(check_task("my-robot").is_err() && check_task("cart-pole").is_ok());
+    }
+
+    #[test]
+    fn a_best_reward_without_units_is_refused_and_unusable_units_are_named() {
+        let p = Offline::new(0);
+        let mut r = request(2, Vec::new());
+        r.best_source = Some(
+            "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    (1.0, RewDict::empty())\n}"
+                .into(),
+        );
+        let e = p.candidate(&r, 0).unwrap_err();
+        assert_eq!(e.category, "propose");
+        assert!(e.message.contains("cannot be decoupled"), "{}", e.message);
+        let broken = UnitRef {
+            name: "broken".into(),
+            snippet: "const X: f32 = 1.0;".into(),
+            score: 0.9,
+        };
+        let reply = p.candidate(&request(2, vec![broken]), 0).unwrap();
+        assert!(
+            reply.contains("Left out") && reply.contains("broken"),
+            "{reply}"
+        );
+    }
+
+    #[test]
+    fn the_quadcopter_thrust_penalty_reads_the_rotor_thrusts() {
+        // actions[0..8] are arm and rotor servo targets; actions[8..12] the four rotor thrusts.
+        let lib = library("quadcopter").unwrap();
+        let u = lib.iter().find(|u| u.name == "thrust_penalty").unwrap();
+        let re = Regex::new(r"o\.actions\[(\d+)\]").unwrap();
+        let read: BTreeSet<usize> = re
+            .captures_iter(&u.body)
+            .map(|c| c[1].parse().unwrap())
+            .collect();
+        assert_eq!(read, (8..12).collect(), "{}", u.body);
     }
 
     #[test]
     fn deterministic_per_candidate_and_varied_across_candidates() {
         let p = Offline::new(3);
         let r = request(1, Vec::new());
-        assert_eq!(p.candidate(&r, 2), p.candidate(&r, 2));
-        let all: BTreeSet<String> = (0..6).map(|i| p.candidate(&r, i)).collect();
+        assert_eq!(p.candidate(&r, 2).unwrap(), p.candidate(&r, 2).unwrap());
+        let all: BTreeSet<String> = (0..6).map(|i| p.candidate(&r, i).unwrap()).collect();
         assert!(all.len() >= 5, "candidates should differ");
-        assert_ne!(Offline::new(4).candidate(&r, 2), p.candidate(&r, 2));
+        assert_ne!(
+            Offline::new(4).candidate(&r, 2).unwrap(),
+            p.candidate(&r, 2).unwrap()
+        );
     }
 
     #[test]
     fn candidates_validate_and_decouple_into_their_units() {
         let p = Offline::new(0);
         for i in 0..8 {
-            let reply = p.candidate(&request(1, Vec::new()), i);
+            let reply = p.candidate(&request(1, Vec::new()), i).unwrap();
             assert!(reply.contains("not a language model"));
             let code = crate::compiler::unwrap::extract_code(&reply).unwrap();
             crate::compiler::validate::validate(&code).unwrap_or_else(|e| panic!("{e}\n{code}"));
-            let d = crate::core::decouple::decouple(&reply).unwrap();
+            let d = crate::core::decouple::decouple(&code).unwrap();
             assert_eq!(d.stage, 1);
         }
     }
@@ -375,8 +425,8 @@ mod tests {
     #[test]
     fn kb_units_round_trip_through_snippets_without_growing() {
         let p = Offline::new(1);
-        let first = p.candidate(&request(1, Vec::new()), 0);
-        let d = crate::core::decouple::decouple(&first).unwrap();
+        let first = p.candidate(&request(1, Vec::new()), 0).unwrap();
+        let d = decouple_reply(&first);
         let units: Vec<UnitRef> = d
             .units
             .iter()
@@ -388,13 +438,13 @@ mod tests {
             .collect();
         let mut second = String::new();
         for i in 0..4 {
-            second = p.candidate(&request(2, units.clone()), i);
+            second = p.candidate(&request(2, units.clone()), i).unwrap();
             crate::compiler::validate::validate(
                 &crate::compiler::unwrap::extract_code(&second).unwrap(),
             )
             .unwrap();
         }
-        let d2 = crate::core::decouple::decouple(&second).unwrap();
+        let d2 = decouple_reply(&second);
         for u in &d.units {
             let again = d2
                 .units
