@@ -177,3 +177,15 @@ fn closures_and_strings_with_braces_inside_values() {
         d.units[1].snippet
     );
 }
+
+#[test]
+fn a_unit_name_the_contract_refuses_is_not_a_unit() {
+    // The same rule as the validator and the sandbox: 1-64 characters of [A-Za-z0-9_].
+    let long = "x".repeat(65);
+    let src = format!(
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n    (1.0, rew_dict! {{ \"{long}\" => o.x, \"ok_reward\" => 1.0, \"bad name\" => 2.0 }})\n}}"
+    );
+    let d = decouple(&src).unwrap();
+    let names: Vec<&str> = d.units.iter().map(|u| u.name.as_str()).collect();
+    assert_eq!(names, ["ok_reward"]);
+}
