@@ -192,9 +192,28 @@ const NO_UNITS: &str = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict
 const BAD_RUST: &str = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let x: f32 = o.no_such_field;\n    (x, rew_dict! { \"x\" => x })\n}\n```";
 
 fn llm_config(dir: &Path, server: &Server, extra: &str) -> String {
+    llm_config_with(dir, server, "repair_rounds = 0\n", extra)
+}
+
+/// A run config for the loopback server: `top` holds run settings, `extra` `[llm]` settings.
+fn llm_config_with(dir: &Path, server: &Server, top: &str, extra: &str) -> String {
     let p = dir.join("llm.toml");
-    std::fs::write(&p, format!("[llm]\nbase_url = \"{}\"\nmodel = \"test-model\"\ntimeout_secs = 2\nmax_retries = 3\nbackoff_secs = 0.05\n{extra}", server.base_url)).unwrap();
+    std::fs::write(&p, format!("{top}[llm]\nbase_url = \"{}\"\nmodel = \"test-model\"\ntimeout_secs = 2\nmax_retries = 3\nbackoff_secs = 0.05\n{extra}", server.base_url)).unwrap();
     p.display().to_string()
+}
+
+/// The request lines and message counts received, for failure messages short enough to read.
+fn summary(reqs: &[crate::llm_server::Received]) -> Vec<String> {
+    reqs.iter()
+        .map(|r| {
+            format!(
+                "{} n={} messages={}",
+                r.line,
+                r.body["n"],
+                r.body["messages"].as_array().map_or(0, |m| m.len())
+            )
+        })
+        .collect()
 }
 
 #[test]
@@ -255,7 +274,7 @@ fn the_llm_proposer_drives_the_loop_through_retries_and_bad_replies() {
     assert!(o.stderr.contains("LLM `test-model`"), "{}", o.stderr);
     let reqs = server.requests();
     // 429, 500, then the first round; a slow reply (timed out, retried), then the second round.
-    assert_eq!(reqs.len(), 5, "{reqs:?}");
+    assert_eq!(reqs.len(), 5, "{:?}", summary(&reqs));
     assert!(
         reqs[0].line.starts_with("POST /v1/chat/completions"),
         "{}",

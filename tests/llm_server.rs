@@ -46,6 +46,16 @@ impl Canned {
         }
     }
 
+    /// A 200 with a raw body (a model list, a server's properties, an HTML page).
+    pub fn body(body: &str) -> Canned {
+        Canned {
+            status: 200,
+            headers: Vec::new(),
+            body: body.into(),
+            delay: Duration::ZERO,
+        }
+    }
+
     /// With a header.
     pub fn header(mut self, k: &str, v: &str) -> Canned {
         self.headers.push((k.into(), v.into()));
@@ -81,6 +91,16 @@ pub struct Server {
 impl Server {
     /// Starts serving `script` in order; once it is used up, every request gets the last entry.
     pub fn start(script: Vec<Canned>) -> Server {
+        Server::with_routes(script, Vec::new())
+    }
+
+    /// Like [`Server::start`], but requests whose path (`/v1/models`, `/props`, ...) is one of
+    /// `routes` get that route's response, whatever the script is at.
+    pub fn with_routes(script: Vec<Canned>, routes: Vec<(&str, Canned)>) -> Server {
+        let routes: Vec<(String, Canned)> = routes
+            .into_iter()
+            .map(|(p, c)| (p.to_string(), c))
+            .collect();
         let listener = TcpListener::bind("127.0.0.1:0").expect("bind loopback");
         let port = listener.local_addr().unwrap().port();
         let received = Arc::new(Mutex::new(Vec::new()));
@@ -117,17 +137,31 @@ impl Server {
                     headers,
                     body,
                 });
-                let c = script[next.min(script.len() - 1)].clone();
-                next += 1;
+                let path = line.split_whitespace().nth(1).unwrap_or("").to_string();
+                let c = match routes.iter().find(|(p, _)| *p == path) {
+                    Some((_, c)) => c.clone(),
+                    None => {
+                        let c = script[next.min(script.len() - 1)].clone();
+                        next += 1;
+                        c
+                    }
+                };
                 std::thread::sleep(c.delay);
                 let reason = match c.status {
                     200 => "OK",
+                    401 => "Unauthorized",
+                    404 => "Not Found",
                     429 => "Too Many Requests",
                     500 => "Internal Server Error",
                     _ => "Error",
                 };
+                let content_type = if c.body.starts_with('<') {
+                    "text/html"
+                } else {
+                    "application/json"
+                };
                 let mut resp = format!(
-                    "HTTP/1.1 {} {reason}\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n",
+                    "HTTP/1.1 {} {reason}\r\ncontent-type: {content_type}\r\ncontent-length: {}\r\nconnection: close\r\n",
                     c.status,
                     c.body.len()
                 );

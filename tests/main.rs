@@ -7,6 +7,8 @@ mod cli;
 mod compiler;
 mod embed;
 mod evolve;
+mod llm_loop;
+mod llm_replies;
 mod llm_server;
 mod sandbox;
 mod units;

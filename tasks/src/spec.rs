@@ -195,9 +195,8 @@ impl TaskSpec {
         }
     }
 
-    /// Rust source of the typed `Obs` view reward code compiles against. It refers to the SDK as
-    /// `sdkre_sdk`.
-    pub fn obs_view(&self) -> String {
+    /// The `Obs` struct reward code sees: one documented field per observation field.
+    pub fn obs_struct(&self) -> String {
         let layout = self.layout();
         let mut s = String::new();
         let _ = writeln!(
@@ -223,7 +222,16 @@ impl TaskSpec {
             let _ = writeln!(s, "    /// {}{unit}", f.doc);
             let _ = writeln!(s, "    pub {}: {},", f.name, f.kind.rust_type(f.width));
         }
-        let _ = writeln!(s, "}}\n");
+        let _ = writeln!(s, "}}");
+        s
+    }
+
+    /// Rust source of the typed `Obs` view reward code compiles against: [`TaskSpec::obs_struct`]
+    /// and the `RewardObs` impl that reads it from a row. It refers to the SDK as `sdkre_sdk`.
+    pub fn obs_view(&self) -> String {
+        let layout = self.layout();
+        let mut s = self.obs_struct();
+        s.push('\n');
         let _ = writeln!(s, "impl sdkre_sdk::RewardObs for Obs {{");
         let _ = writeln!(s, "    const WIDTH: usize = {};\n", layout.row_width);
         let _ = writeln!(s, "    #[inline(always)]");
@@ -290,10 +298,14 @@ impl TaskSpec {
         );
         let _ = writeln!(
             s,
-            "// Vec3 and Quat have: norm(), norm_squared(), dot(), cross(), normalize(), abs(); Quat: rotate(v), up(), angle(), angle_to(q), to_euler()."
+            "// Vec3 (fields x, y, z) has: norm(), norm_squared(), dot(v), cross(v), normalize(), distance(v), abs(), component_mul(v), sum(), max_element(), min_element(), clamp(lo, hi); +, -, * f32, / f32."
+        );
+        let _ = writeln!(
+            s,
+            "// Quat has: rotate(v), inverse_rotate(v), up(), forward(), angle(), angle_to(q), to_euler(), conjugate(), inverse(); q * v rotates v."
         );
         s.push('\n');
-        s.push_str(&self.obs_view());
+        s.push_str(&self.obs_struct());
         s
     }
 
@@ -422,6 +434,11 @@ mod tests {
         assert!(v.contains("const WIDTH: usize = 12;"), "{v}");
         let c = spec().context();
         assert!(c.starts_with("// Task `toy`: A toy."), "{c}");
+        // The model sees the struct, not the plumbing that fills it.
+        assert!(
+            c.contains("pub q: Quat,") && !c.contains("RewardObs"),
+            "{c}"
+        );
         assert!(
             spec().layout_text().contains("     8     2  array  j"),
             "{}",

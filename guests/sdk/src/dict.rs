@@ -51,6 +51,12 @@ impl RewDict {
         &self.values[..self.names.len()]
     }
 
+    /// The sum of the unit values: the total of a reward that returns only its dictionary.
+    #[inline]
+    pub fn total(&self) -> f32 {
+        self.values().iter().sum()
+    }
+
     /// All value slots, in the order of [`RewDict::names`]; those past [`RewDict::len`] are 0.
     /// Used by the batch loop, which reads them without a length check.
     #[doc(hidden)]
@@ -109,6 +115,8 @@ mod tests {
         assert_eq!(d.get("b"), Some(-2.5));
         assert_eq!(d.get("c"), None);
         assert_eq!(d.iter().count(), 2);
+        assert_eq!(d.total(), -1.5);
+        assert_eq!(crate::RewDict::empty().total(), 0.0);
     }
 
     #[test]

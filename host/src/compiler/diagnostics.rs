@@ -1,5 +1,8 @@
 //! rustc's JSON diagnostics condensed into what a language model can act on: the first few
-//! errors, each located at the candidate's own line with that line quoted.
+//! errors, each located at the candidate's own line with that line quoted; and the fixes of the
+//! errors that have one clear meaning in a reward, where everything is `f32`: an integer literal
+//! in float arithmetic is that number as a float (`4` -> `4.0`), and the norm of a scalar is its
+//! absolute value (`x.norm()` -> `x.abs()`).
 
 /// The most rustc errors reported.
 const MAX_ERRORS: usize = 5;
@@ -93,6 +96,195 @@ fn candidate_span(d: &serde_json::Value) -> Option<(usize, usize, String)> {
         }
     }
     None
+}
+
+/// A splice of the candidate's source that rustc's errors call for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Fix {
+    /// Byte range in the candidate's source.
+    pub start: usize,
+    /// End of the range (equal to `start` for an insertion).
+    pub end: usize,
+    /// What goes there.
+    pub text: String,
+    /// What it does, in words.
+    pub note: String,
+}
+
+/// The fixes of rustc's errors that have one clear meaning (see the module docs), in source
+/// order. Spans outside the candidate's own text are ignored.
+pub fn fixes(stderr: &str, source: &str) -> Vec<Fix> {
+    let b = source.as_bytes();
+    let mut out: Vec<Fix> = Vec::new();
+    let line_of = |at: usize| source[..at.min(source.len())].matches('\n').count() + 1;
+    let digits_end = |from: usize| {
+        let mut j = from;
+        while j < b.len() && (b[j].is_ascii_digit() || b[j] == b'_') {
+            j += 1;
+        }
+        j
+    };
+    // An integer literal ending at `end` (digits, not part of a float, a name or a suffix).
+    let int_literal_before = |end: usize| {
+        let mut j = end;
+        while j > 0 && (b[j - 1].is_ascii_digit() || b[j - 1] == b'_') {
+            j -= 1;
+        }
+        let whole = j < end
+            && b[j].is_ascii_digit()
+            && (j == 0
+                || !(b[j - 1].is_ascii_alphanumeric() || b[j - 1] == b'_' || b[j - 1] == b'.'))
+            && (end >= b.len()
+                || !(b[end].is_ascii_alphanumeric() || b[end] == b'_' || b[end] == b'.'));
+        whole.then_some(end)
+    };
+    let push = |out: &mut Vec<Fix>, f: Fix| {
+        if !out.iter().any(|g| g.start == f.start) {
+            out.push(f);
+        }
+    };
+    for line in stderr.lines() {
+        let Ok(d) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        if d["level"] != "error" {
+            continue;
+        }
+        let message = d["message"].as_str().unwrap_or("");
+        let in_candidate = |s: &serde_json::Value| {
+            s["file_name"]
+                .as_str()
+                .is_some_and(|f| f.ends_with("candidate.rs"))
+        };
+        let primary = d["spans"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .find(|s| s["is_primary"] == true && in_candidate(s));
+        // rustc's own `.0` suggestions.
+        for child in d["children"].as_array().into_iter().flatten() {
+            for sp in child["spans"].as_array().into_iter().flatten() {
+                let (Some(start), Some(end)) = (sp["byte_start"].as_u64(), sp["byte_end"].as_u64())
+                else {
+                    continue;
+                };
+                let (start, end) = (start as usize, end as usize);
+                if in_candidate(sp)
+                    && sp["suggested_replacement"] == ".0"
+                    && start == end
+                    && int_literal_before(start).is_some()
+                {
+                    push(
+                        &mut out,
+                        Fix {
+                            start,
+                            end,
+                            text: ".0".into(),
+                            note: format!(
+                                "wrote the integer literal on line {} as a float",
+                                line_of(start)
+                            ),
+                        },
+                    );
+                }
+            }
+        }
+        let Some(p) = primary else { continue };
+        let (Some(ps), Some(pe)) = (p["byte_start"].as_u64(), p["byte_end"].as_u64()) else {
+            continue;
+        };
+        let (ps, pe) = (ps as usize, pe as usize);
+        if pe > source.len() {
+            continue;
+        }
+        // `cannot multiply `{integer}` by `f32``: the primary span is the operator.
+        if d["code"]["code"] == "E0277" && message.starts_with("cannot ") {
+            let left_int = message.contains("`{integer}` by")
+                || message.contains("`{integer}` to")
+                || message.contains("`{integer}` from")
+                || message.starts_with("cannot add `{integer}`")
+                || message.starts_with("cannot subtract `{integer}`");
+            let right_int = !left_int && message.ends_with("`{integer}`");
+            if left_int {
+                let mut j = ps;
+                while j > 0 && b[j - 1].is_ascii_whitespace() {
+                    j -= 1;
+                }
+                if let Some(at) = int_literal_before(j) {
+                    push(
+                        &mut out,
+                        Fix {
+                            start: at,
+                            end: at,
+                            text: ".0".into(),
+                            note: format!(
+                                "wrote the integer literal on line {} as a float",
+                                line_of(at)
+                            ),
+                        },
+                    );
+                }
+            } else if right_int {
+                let mut j = pe;
+                while j < b.len() && b[j].is_ascii_whitespace() {
+                    j += 1;
+                }
+                let end = digits_end(j);
+                if end > j && int_literal_before(end).is_some() {
+                    push(
+                        &mut out,
+                        Fix {
+                            start: end,
+                            end,
+                            text: ".0".into(),
+                            note: format!(
+                                "wrote the integer literal on line {} as a float",
+                                line_of(end)
+                            ),
+                        },
+                    );
+                }
+            }
+        }
+        // `no method named `norm` found for type `f32``.
+        if d["code"]["code"] == "E0599"
+            && message.ends_with("found for type `f32` in the current scope")
+        {
+            let name = &source[ps..pe];
+            if matches!(name, "norm" | "length" | "magnitude") {
+                push(
+                    &mut out,
+                    Fix {
+                        start: ps,
+                        end: pe,
+                        text: "abs".into(),
+                        note: format!(
+                            "took `{name}()` of a scalar on line {} as its absolute value",
+                            line_of(ps)
+                        ),
+                    },
+                );
+            }
+        }
+    }
+    out.sort_by_key(|f| f.start);
+    out
+}
+
+/// `source` with `fixes` applied (they do not overlap).
+pub fn apply_fixes(source: &str, fixes: &[Fix]) -> String {
+    let mut out = String::with_capacity(source.len() + 16);
+    let mut at = 0;
+    for f in fixes {
+        if f.start < at || f.end > source.len() {
+            continue;
+        }
+        out.push_str(&source[at..f.start]);
+        out.push_str(&f.text);
+        at = f.end;
+    }
+    out.push_str(&source[at..]);
+    out
 }
 
 #[cfg(test)]

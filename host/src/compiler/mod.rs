@@ -23,6 +23,7 @@ pub mod diagnostics;
 mod glue;
 pub(crate) mod jail;
 pub mod native;
+pub mod normalize;
 mod rustc;
 pub mod sdk;
 pub mod toolchain;
@@ -58,6 +59,8 @@ pub enum CompileError {
     Rustc {
         /// The condensed diagnostics.
         diagnostics: String,
+        /// The errors' fixes that have one clear meaning ([`diagnostics::fixes`]).
+        fixes: Vec<diagnostics::Fix>,
     },
     /// rustc ran past its time limit and was killed.
     #[error(

@@ -122,7 +122,10 @@ impl Compiler {
                     };
                     return Err(CompileError::Resource { message });
                 }
-                Err(CompileError::Rustc { diagnostics })
+                Err(CompileError::Rustc {
+                    diagnostics,
+                    fixes: super::diagnostics::fixes(&text, source),
+                })
             }
         }
     }

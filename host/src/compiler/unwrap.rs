@@ -37,9 +37,9 @@ impl fmt::Display for ExtractError {
 
 impl std::error::Error for ExtractError {}
 
-/// The reward source in `text`: the fenced Rust block that defines `compute_reward` (else the
-/// first fenced Rust block), or the whole text when it has no fences but defines
-/// `compute_reward`.
+/// The reward source in `text`: the fenced Rust block that defines `fn compute_reward` (else
+/// one that mentions it, else the first fenced Rust block), or the whole text when it has no
+/// fences but defines `compute_reward`.
 pub fn extract_code(text: &str) -> Result<String, ExtractError> {
     if text.trim().is_empty() {
         return Err(ExtractError::Empty);
@@ -48,7 +48,8 @@ pub fn extract_code(text: &str) -> Result<String, ExtractError> {
     let rusty: Vec<&Block> = blocks.iter().filter(|b| b.is_rust()).collect();
     if let Some(b) = rusty
         .iter()
-        .find(|b| b.body.contains("compute_reward"))
+        .find(|b| defines_compute_reward(&b.body))
+        .or_else(|| rusty.iter().find(|b| b.body.contains("compute_reward")))
         .or(rusty.first())
     {
         return Ok(b.body.clone());
@@ -57,6 +58,29 @@ pub fn extract_code(text: &str) -> Result<String, ExtractError> {
         return Ok(text.to_string());
     }
     Err(ExtractError::NoCode)
+}
+
+fn defines_compute_reward(code: &str) -> bool {
+    let m = crate::util::scan::mask(code);
+    let mut rest = m.as_str();
+    while let Some(p) = rest.find("fn") {
+        let before_ok = rest[..p]
+            .chars()
+            .last()
+            .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
+        let after = rest[p + 2..].trim_start();
+        if before_ok
+            && rest[p + 2..].starts_with(char::is_whitespace)
+            && after.starts_with("compute_reward")
+        {
+            let tail = &after["compute_reward".len()..];
+            if !tail.starts_with(|c: char| c.is_alphanumeric() || c == '_') {
+                return true;
+            }
+        }
+        rest = &rest[p + 2..];
+    }
+    false
 }
 
 struct Block {
@@ -94,6 +118,20 @@ fn fenced_blocks(text: &str) -> Result<Vec<Block>, ExtractError> {
                 });
                 open = None;
             }
+            // A fence with a language tag while a block is open: the first block was never
+            // closed and a new one starts.
+            Some((_, lang, n)) if ticks >= *n => {
+                blocks.push(Block {
+                    lang: lang.clone(),
+                    body: std::mem::take(&mut body),
+                });
+                let tag = trimmed[ticks..]
+                    .trim()
+                    .split(|c: char| c.is_whitespace() || c == ',')
+                    .next()
+                    .unwrap_or("");
+                open = Some((i + 1, tag.to_ascii_lowercase(), ticks));
+            }
             Some(_) => {
                 body.push_str(line);
                 body.push('\n');
@@ -102,10 +140,15 @@ fn fenced_blocks(text: &str) -> Result<Vec<Block>, ExtractError> {
         }
     }
     if let Some((line, lang, _)) = open {
-        // A cut-off block only matters when it is where the code is.
-        if (lang.is_empty() || lang == "rust" || lang == "rs")
-            && !blocks.iter().any(|b| b.is_rust())
+        let block = Block { lang, body };
+        // An unclosed block whose code is whole (the model only forgot the closing fence) is the
+        // code; a cut-off one matters only when no other Rust block closed.
+        if block.is_rust()
+            && syn::parse_file(&block.body).is_ok()
+            && defines_compute_reward(&block.body)
         {
+            blocks.push(block);
+        } else if block.is_rust() && !blocks.iter().any(|b| b.is_rust()) {
             return Err(ExtractError::Unterminated { line });
         }
     }
@@ -122,6 +165,28 @@ mod tests {
         assert_eq!(
             extract_code(reply).unwrap(),
             "pub fn compute_reward(o: &Obs) -> (f32, RewDict) { todo!() }\n"
+        );
+    }
+
+    #[test]
+    fn the_block_that_defines_the_reward_wins_over_one_that_calls_it() {
+        let reply = "Usage:\n```rust\nlet (t, d) = compute_reward(&o);\n```\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) { (0.0, rew_dict!{}) }\n```";
+        assert!(
+            extract_code(reply)
+                .unwrap()
+                .starts_with("pub fn compute_reward")
+        );
+    }
+
+    #[test]
+    fn an_unclosed_block_that_is_whole_is_used_and_a_new_fence_ends_the_last() {
+        let whole = "```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    (0.0, rew_dict!{})\n}\n";
+        assert!(extract_code(whole).unwrap().contains("rew_dict!{}"));
+        let two = "```rust\nconst K: f32 = 1.0;\n```rust\npub fn compute_reward(o: &Obs) -> (f32, RewDict) { (K, rew_dict!{}) }\n```";
+        assert!(
+            extract_code(two)
+                .unwrap()
+                .starts_with("pub fn compute_reward")
         );
     }
 

@@ -7,13 +7,15 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::dir::{cand_dir, write_bytes, write_json};
-use super::propose::Reply;
+use super::propose::{Reply, ReplyText};
 use super::{
     CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, StageTimes,
 };
+use crate::compiler::normalize::{KnownUnit, Normalized, normalize};
 use crate::compiler::{Compiler, Target};
 use crate::core::decouple::Decoupled;
 use crate::core::score::LogRow;
+use crate::proposers::UnitRef;
 use crate::reward::RewardFn;
 use crate::sandbox::Sandbox;
 use crate::trainer::RunFiles;
@@ -28,7 +30,77 @@ struct Ready {
     reward: Box<dyn RewardFn + Send>,
 }
 
-fn error(stage: &str, category: &str, message: impl ToString) -> CandidateError {
+/// The reward source of a reply, as every candidate gets it: the code block taken out, then
+/// normalised ([`crate::compiler::normalize`]) with the units the prompt showed. A reply cut
+/// at the token limit whose code block did not close is the endpoint's limit (`llm`).
+pub fn source_of(reply: &ReplyText, shown: &[UnitRef]) -> Result<Normalized, CandidateError> {
+    let code = crate::compiler::unwrap::extract_code(&reply.text).map_err(|e| {
+        if reply.truncated {
+            error(
+                "extract",
+                "llm",
+                format!(
+                    "the reply was truncated at the token limit before its code block closed ({e}); \
+                     answer with one short code block first and no prose, or raise max_tokens"
+                ),
+            )
+        } else {
+            error("extract", "extract", e)
+        }
+    })?;
+    let known: Vec<KnownUnit<'_>> = shown
+        .iter()
+        .map(|u| KnownUnit {
+            name: &u.name,
+            snippet: &u.snippet,
+        })
+        .collect();
+    Ok(normalize(&code, &known))
+}
+
+/// A reply built the way every candidate is.
+pub struct Built {
+    /// The code that was compiled: normalised, and with the fixes applied.
+    pub code: String,
+    /// Every rewrite made on the way, in order.
+    pub edits: Vec<String>,
+    /// The component, or why there is none.
+    pub result: Result<crate::compiler::Compiled, CandidateError>,
+}
+
+/// Builds a reply as every candidate is built: [`source_of`], then the compiler; when rustc's
+/// errors have fixes with one clear meaning ([`crate::compiler::diagnostics::fixes`]) they are
+/// applied and the code is compiled once more. `Err` only when the reply has no code.
+pub fn build_reply(
+    reply: &ReplyText,
+    shown: &[UnitRef],
+    target: &Target,
+    compiler: &Compiler,
+) -> Result<Built, CandidateError> {
+    let Normalized {
+        mut code,
+        mut edits,
+    } = source_of(reply, shown)?;
+    let mut result = compiler.compile(&code, target);
+    if let Err(crate::compiler::CompileError::Rustc { fixes, .. }) = &result
+        && !fixes.is_empty()
+    {
+        code = crate::compiler::diagnostics::apply_fixes(&code, fixes);
+        for f in fixes {
+            if !edits.contains(&f.note) {
+                edits.push(f.note.clone());
+            }
+        }
+        result = compiler.compile(&code, target);
+    }
+    Ok(Built {
+        code,
+        edits,
+        result: result.map_err(|e| error("compile", e.category(), e)),
+    })
+}
+
+pub(super) fn error(stage: &str, category: &str, message: impl ToString) -> CandidateError {
     CandidateError {
         stage: stage.into(),
         category: category.into(),
@@ -44,6 +116,8 @@ impl Run {
         i: u32,
         j: u32,
         reply: Reply,
+        shown: &[UnitRef],
+        repairs: Vec<CandidateError>,
         target: &Target,
         compiler: &Compiler,
         sandbox: &Sandbox,
@@ -60,12 +134,16 @@ impl Run {
             env_steps: 0,
             times: StageTimes::default(),
             warnings: Vec::new(),
+            edits: Vec::new(),
+            repairs,
         };
         let outcome = match reply {
-            Ok(reply) => match self.prepare(&cdir, &reply, target, compiler, sandbox, &mut res)? {
-                Ok(ready) => self.train_and_score(&cdir, j, ready, events, &mut res),
-                Err(e) => Err(e),
-            },
+            Ok(reply) => {
+                match self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)? {
+                    Ok(ready) => self.train_and_score(&cdir, j, ready, events, &mut res),
+                    Err(e) => Err(e),
+                }
+            }
             Err(e) => Err(e),
         };
         if let Err(e) = outcome {
@@ -78,10 +156,12 @@ impl Run {
     /// Decouple, validate, compile and load (or open the baseline component or composition).
     /// The outer error stops the run (the run directory cannot be written); the inner one is the
     /// candidate's.
+    #[allow(clippy::too_many_arguments)]
     fn prepare(
         &self,
         cdir: &Path,
-        reply: &str,
+        reply: &ReplyText,
+        shown: &[UnitRef],
         target: &Target,
         compiler: &Compiler,
         sandbox: &Sandbox,
@@ -110,11 +190,24 @@ impl Run {
                 })
                 .map_err(|e| error("load", e.category(), e)));
         }
-        let code = match crate::compiler::unwrap::extract_code(reply) {
-            Ok(c) => c,
-            Err(e) => return Ok(Err(error("extract", "extract", e))),
+        let t = Instant::now();
+        let built = match build_reply(reply, shown, target, compiler) {
+            Ok(b) => b,
+            Err(e) => return Ok(Err(e)),
         };
+        res.times.compile = t.elapsed().as_secs_f64();
+        let Built {
+            code,
+            edits,
+            result,
+        } = built;
+        res.edits = edits;
         write_bytes(&cdir.join("reward.rs"), code.as_bytes())?;
+        let compiled = match result {
+            Ok(c) => c,
+            Err(e) => return Ok(Err(e)),
+        };
+        write_bytes(&cdir.join("reward.wasm"), &compiled.wasm)?;
         let t = Instant::now();
         let decoupled = if cfg.decouple {
             match crate::core::decouple::decouple(&code) {
@@ -132,14 +225,6 @@ impl Run {
             None
         };
         res.times.decouple = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let compiled = compiler.compile(&code, target);
-        res.times.compile = t.elapsed().as_secs_f64();
-        let compiled = match compiled {
-            Ok(c) => c,
-            Err(e) => return Ok(Err(error("compile", e.category(), e))),
-        };
-        write_bytes(&cdir.join("reward.wasm"), &compiled.wasm)?;
         Ok(sandbox
             .load(&compiled.wasm, cfg.limits.clone())
             .map(|plugin| Ready {

@@ -62,6 +62,9 @@ pub struct EvolveConfig {
     pub proposer: ProposerKind,
     /// LLM endpoint settings.
     pub llm: LlmConfig,
+    /// Follow-up turns a candidate that does not compile gets: its errors go back to the model
+    /// in the same conversation, and the corrected reply replaces it (LLM proposer only).
+    pub repair_rounds: u32,
     /// Training of every candidate.
     pub train: TrainConfig,
     /// Scoring (weights, ablation drops).
@@ -90,6 +93,7 @@ impl Default for EvolveConfig {
             seed: 0,
             proposer: ProposerKind::Offline,
             llm: LlmConfig::default(),
+            repair_rounds: 1,
             train: TrainConfig::default(),
             score: ScoreConfig::default(),
             limits: SandboxLimits::default(),

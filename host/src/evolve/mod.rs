@@ -33,6 +33,7 @@ mod kb_update;
 mod prompt;
 mod propose;
 mod records;
+mod repair;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -47,11 +48,13 @@ use crate::sandbox::Sandbox;
 use dir::{io, iter_dir, load_results, read_json, read_result, write_bytes, write_json};
 use summary::{Best, iteration_record, update_best};
 
+pub use candidate::{Built, build_reply, source_of};
 pub use config::{EvolveConfig, Mode, ProposerKind, parse_dim};
 pub use dir::EvolveError;
+pub use propose::ReplyText;
 pub use records::{
-    CandidateError, CandidateResult, Event, IterationRecord, PromptFile, ScoredUnit, StageTimes,
-    Summary,
+    CandidateError, CandidateResult, Event, IterationRecord, PromptFile, ReplyMeta, ScoredUnit,
+    StageTimes, Summary,
 };
 
 /// A run in its directory.
@@ -182,7 +185,13 @@ impl Run {
             let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
             it_times.propose += t.elapsed().as_secs_f64();
 
-            for (j, r) in self.candidates(i, replies, &target, compiler, sandbox, events)? {
+            let t = Instant::now();
+            let replies = self.repair_stage(proposer, i, &prompt, replies, &target, compiler)?;
+            it_times.repair += t.elapsed().as_secs_f64();
+
+            for (j, r) in
+                self.candidates(i, replies, &prompt, &target, compiler, sandbox, events)?
+            {
                 results[j as usize] = Some(r);
             }
             let results: Vec<CandidateResult> =
@@ -236,10 +245,12 @@ impl Run {
     }
 
     /// Runs the candidate stage for every reply, `jobs` candidates at a time.
+    #[allow(clippy::too_many_arguments)]
     fn candidates(
         &self,
         i: u32,
-        replies: Vec<(u32, propose::Reply)>,
+        replies: Vec<(u32, repair::Repaired)>,
+        prompt: &PromptFile,
         target: &Target,
         compiler: &Compiler,
         sandbox: &Sandbox,
@@ -260,13 +271,15 @@ impl Run {
                 s.spawn(|| {
                     loop {
                         let k = next.fetch_add(1, Ordering::SeqCst);
-                        let Some((j, reply)) = replies.get(k) else {
+                        let Some((j, r)) = replies.get(k) else {
                             break;
                         };
                         let r = self.candidate_stage(
                             i,
                             *j,
-                            reply.clone(),
+                            r.reply.clone(),
+                            &prompt.units,
+                            r.repairs.clone(),
                             target,
                             compiler,
                             sandbox,

@@ -5,12 +5,17 @@
 use sdkre_tasks::TaskSpec;
 
 use super::dir::{cand_dir, io, iter_dir, read_json, write_bytes, write_json};
-use super::{Best, CandidateResult, EvolveError, Mode, PromptFile, Run};
+use super::{Best, CandidateResult, EvolveError, Mode, PromptFile, ProposerKind, Run};
 use crate::core::kb::KnowledgeBase;
 use crate::proposers::{UnitRef, prompt};
 
 /// At most this many distinct errors are fed back into a prompt.
 const MAX_FEEDBACK: usize = 3;
+
+/// Characters per token before an endpoint has reported usage: measured on the recorded
+/// prompts of `tests/llm-replies/` (3.52 and 3.68 for Qwen2.5's tokenizer), rounded down so the
+/// estimate errs towards more tokens.
+const CHARS_PER_TOKEN: f64 = 3.5;
 
 impl Run {
     /// Iteration `i`'s prompt: read back when a run resumes, else built and saved
@@ -27,7 +32,8 @@ impl Run {
         if let Some(p) = read_json::<PromptFile>(&idir.join("prompt.json"))? {
             return Ok(p);
         }
-        let p = self.build_prompt(spec, i, kb, best, last)?;
+        let mut p = self.build_prompt(spec, i, kb, best, last)?;
+        p.estimated_tokens = estimate_tokens(&p, self.chars_per_token(i));
         write_json(&idir.join("prompt.json"), &p)?;
         let user = p
             .messages
@@ -55,6 +61,8 @@ impl Run {
             used: Vec::new(),
             units: Vec::new(),
             best_source: None,
+            trimmed: Vec::new(),
+            estimated_tokens: 0,
         };
         if cfg.mode == Mode::Human {
             return Ok(empty);
@@ -89,7 +97,7 @@ impl Run {
             }
             _ => {
                 let top = kb.top_k_distinct(Some(&cfg.task), cfg.k_unit);
-                let units: Vec<UnitRef> = top
+                let mut units: Vec<UnitRef> = top
                     .iter()
                     .map(|r| UnitRef {
                         name: r.name.clone(),
@@ -97,22 +105,83 @@ impl Run {
                         score: r.mean.score,
                     })
                     .collect();
-                let counts: Vec<u32> = top.iter().map(|r| r.times_scored()).collect();
+                let mut counts: Vec<u32> = top.iter().map(|r| r.times_scored()).collect();
+                let mut used: Vec<String> = top.iter().map(|r| r.hash.clone()).collect();
+                let mut errors = errors;
+                let mut trimmed = Vec::new();
+                let ratio = self.chars_per_token(i);
+                let build = |units: &[UnitRef], counts: &[u32], errors: &[String]| PromptFile {
+                    messages: prompt::iterative(spec, units, counts, best.map(|b| b.tps), errors),
+                    ..empty.clone()
+                };
+                // Over the budget, the least useful parts go first: all but one fed-back error,
+                // then the lowest-scored units (one stays), then the last error.
+                if let Some(budget) = cfg
+                    .llm
+                    .prompt_tokens
+                    .filter(|_| cfg.proposer == ProposerKind::Llm)
+                {
+                    let over = |p: &PromptFile| estimate_tokens(p, ratio) > budget as u64;
+                    while over(&build(&units, &counts, &errors)) {
+                        if errors.len() > 1 {
+                            let gone = errors.len() - 1;
+                            errors.truncate(1);
+                            trimmed.push(format!("{gone} of the fed-back errors"));
+                        } else if units.len() > 1 {
+                            let k = (0..units.len())
+                                .min_by(|&a, &b| units[a].score.total_cmp(&units[b].score))
+                                .expect("non-empty");
+                            trimmed.push(format!("the unit `{}`", units[k].name));
+                            units.remove(k);
+                            counts.remove(k);
+                            used.remove(k);
+                        } else if !errors.is_empty() {
+                            errors.clear();
+                            trimmed.push("the fed-back error".into());
+                        } else {
+                            trimmed.push(
+                                "nothing more to leave out: the prompt stays over budget".into(),
+                            );
+                            break;
+                        }
+                    }
+                }
                 Ok(PromptFile {
-                    messages: prompt::iterative(
-                        spec,
-                        &units,
-                        &counts,
-                        best.map(|b| b.tps),
-                        &errors,
-                    ),
-                    used: top.iter().map(|r| r.hash.clone()).collect(),
-                    units,
-                    best_source: None,
+                    used,
+                    units: units.clone(),
+                    trimmed,
+                    ..build(&units, &counts, &errors)
                 })
             }
         }
     }
+
+    /// Characters per token of this run's endpoint: from the last iteration's reported usage
+    /// when there is one, else [`CHARS_PER_TOKEN`].
+    fn chars_per_token(&self, i: u32) -> f64 {
+        if i < 2 {
+            return CHARS_PER_TOKEN;
+        }
+        let idir = iter_dir(&self.dir, i - 1);
+        let prompt: Option<PromptFile> = read_json(&idir.join("prompt.json")).ok().flatten();
+        let meta: Option<crate::evolve::ReplyMeta> =
+            read_json(&cand_dir(&self.dir, i - 1, 0).join("usage.json"))
+                .ok()
+                .flatten();
+        match (prompt, meta.and_then(|m| m.prompt_tokens)) {
+            (Some(p), Some(t)) if t > 0 => {
+                let chars: usize = p.messages.iter().map(|m| m.content.len()).sum();
+                chars as f64 / t as f64
+            }
+            _ => CHARS_PER_TOKEN,
+        }
+    }
+}
+
+/// A prompt's size in tokens at `chars_per_token`.
+fn estimate_tokens(p: &PromptFile, chars_per_token: f64) -> u64 {
+    let chars: usize = p.messages.iter().map(|m| m.content.len()).sum();
+    (chars as f64 / chars_per_token.max(0.5)).ceil() as u64
 }
 
 /// The distinct errors (and decoupling warnings) of the last iteration's candidates, as the

@@ -2,12 +2,21 @@
 //! reply. Replies are saved as they come (`reply.md`, `usage.json`), so a resumed run never asks
 //! twice; in human mode the "reply" is the baseline reward itself.
 
-use super::dir::{cand_dir, read_text, write_bytes, write_json};
-use super::{CandidateError, EvolveError, Mode, PromptFile, Run};
+use super::dir::{cand_dir, read_json, read_text, write_bytes, write_json};
+use super::{CandidateError, EvolveError, Mode, PromptFile, ReplyMeta, Run};
 use crate::proposers::{Proposal, ProposeError, Proposer, Request};
 
+/// A reply as the candidate stages see it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ReplyText {
+    /// The text, as the proposer wrote it.
+    pub text: String,
+    /// It stopped at the token limit.
+    pub truncated: bool,
+}
+
 /// A candidate's reply, or why proposing it failed.
-pub(super) type Reply = Result<String, CandidateError>;
+pub(super) type Reply = Result<ReplyText, CandidateError>;
 
 impl Run {
     /// The replies of the candidates listed in `todo` (those without a result), proposing the
@@ -23,8 +32,18 @@ impl Run {
         let mut replies = Vec::new();
         let mut missing = Vec::new();
         for &j in todo {
-            match read_text(&cand_dir(&self.dir, i, j).join("reply.md"))? {
-                Some(r) => replies.push((j, Ok(r))),
+            let cdir = cand_dir(&self.dir, i, j);
+            match read_text(&cdir.join("reply.md"))? {
+                Some(text) => {
+                    let meta: ReplyMeta = read_json(&cdir.join("usage.json"))?.unwrap_or_default();
+                    replies.push((
+                        j,
+                        Ok(ReplyText {
+                            text,
+                            truncated: meta.truncated,
+                        }),
+                    ))
+                }
                 None => missing.push(j),
             }
         }
@@ -39,6 +58,7 @@ impl Run {
                     Ok(Proposal {
                         reply: reply.clone(),
                         usage: None,
+                        truncated: false,
                     })
                 })
                 .collect()
@@ -57,10 +77,13 @@ impl Run {
             let reply = match p {
                 Ok(p) => {
                     write_bytes(&cdir.join("reply.md"), p.reply.as_bytes())?;
-                    if let Some(u) = p.usage {
-                        write_json(&cdir.join("usage.json"), &u)?;
+                    if p.usage.is_some() || p.truncated {
+                        write_json(&cdir.join("usage.json"), &meta_of(&p))?;
                     }
-                    Ok(p.reply)
+                    Ok(ReplyText {
+                        text: p.reply,
+                        truncated: p.truncated,
+                    })
                 }
                 Err(e) => Err(CandidateError {
                     stage: "propose".into(),
@@ -97,5 +120,14 @@ impl Run {
                 format!("The task's human-designed reward.\n\n```rust\n{src}```\n")
             }
         })
+    }
+}
+
+/// What `usage.json` records of a proposal.
+pub(super) fn meta_of(p: &Proposal) -> ReplyMeta {
+    ReplyMeta {
+        prompt_tokens: p.usage.map(|u| u.prompt_tokens),
+        completion_tokens: p.usage.map(|u| u.completion_tokens),
+        truncated: p.truncated,
     }
 }

@@ -27,6 +27,9 @@ pub struct StageTimes {
     pub score: f64,
     /// Updating the knowledge base and retrieving.
     pub kb: f64,
+    /// Repair rounds: checking replies and asking for corrections.
+    #[serde(default)]
+    pub repair: f64,
 }
 
 impl StageTimes {
@@ -38,6 +41,7 @@ impl StageTimes {
         self.train += o.train;
         self.score += o.score;
         self.kb += o.kb;
+        self.repair += o.repair;
     }
 }
 
@@ -88,6 +92,28 @@ pub struct CandidateResult {
     /// decoupled has no units to score, and says why here.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<CandidateError>,
+    /// The rewrites that made the reply's code fit the reward format (see
+    /// [`crate::compiler::normalize`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub edits: Vec<String>,
+    /// The errors each repair round was asked to fix, in order: the candidate's reply is the
+    /// last round's (`repair_N.md`), or `reply.md` when this is empty.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub repairs: Vec<CandidateError>,
+}
+
+/// What is known about a saved reply besides its text (`usage.json`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplyMeta {
+    /// Prompt tokens of the request, when the endpoint reported them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prompt_tokens: Option<u64>,
+    /// Completion tokens of the request.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub completion_tokens: Option<u64>,
+    /// The reply stopped at the token limit.
+    #[serde(default)]
+    pub truncated: bool,
 }
 
 /// One iteration's record (`record.json`).
@@ -187,4 +213,10 @@ pub struct PromptFile {
     pub units: Vec<UnitRef>,
     /// The best source shown (Eureka).
     pub best_source: Option<String>,
+    /// What was left out to keep the prompt within the token budget.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trimmed: Vec<String>,
+    /// The prompt's estimated size in tokens.
+    #[serde(default)]
+    pub estimated_tokens: u64,
 }

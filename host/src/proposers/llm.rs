@@ -4,9 +4,11 @@
 //! Settings come from the run config and the environment: `SDKRE_LLM_BASE_URL` (or
 //! `OPENAI_BASE_URL`), `SDKRE_LLM_MODEL`, and the key from the variable named by `api_key_env`
 //! (default `SDKRE_LLM_API_KEY`, falling back to `OPENAI_API_KEY`). The key is never written to
-//! the run directory. K samples are asked for with `n` in one request, or with concurrent
-//! requests when `use_n` is off (for endpoints that ignore `n`). 429 and 5xx replies, timeouts
-//! and dropped connections are retried with exponential backoff, honouring `Retry-After`.
+//! the run directory. K samples are asked for with `n` in one request; an endpoint that answers
+//! with fewer choices (llama.cpp's server ignores `n`) is topped up with one request per missing
+//! sample, and asked that way from then on; with `use_n` off every sample is its own request.
+//! Requests of their own run `concurrency` at a time. 429 and 5xx replies, timeouts and dropped
+//! connections are retried with exponential backoff, honouring `Retry-After`.
 
 use std::time::Duration;
 
@@ -41,6 +43,10 @@ pub struct LlmConfig {
     pub use_n: bool,
     /// Concurrent requests when `use_n` is off.
     pub concurrency: usize,
+    /// Largest prompt, in tokens (estimated, then measured from the endpoint's usage): the least
+    /// useful parts are left out to fit (None: no limit). 3072 leaves room for a 900-token reply
+    /// in a 4096-token context, as local servers often run.
+    pub prompt_tokens: Option<u32>,
 }
 
 impl Default for LlmConfig {
@@ -57,6 +63,7 @@ impl Default for LlmConfig {
             max_backoff_secs: 60.0,
             use_n: true,
             concurrency: 4,
+            prompt_tokens: Some(3072),
         }
     }
 }
@@ -91,6 +98,10 @@ pub struct Llm {
     rt: tokio::runtime::Runtime,
     /// Token usage summed over the proposer's life.
     pub usage: Usage,
+    /// Whether the endpoint answers `n` with `n` choices: unknown until it has been asked;
+    /// once it answers with fewer (llama.cpp's server returns one), every sample is its own
+    /// request.
+    n_honoured: Option<bool>,
 }
 
 fn err(message: impl Into<String>) -> ProposeError {
@@ -121,7 +132,18 @@ impl Llm {
             http,
             rt,
             usage: Usage::default(),
+            n_honoured: None,
         })
+    }
+
+    /// The API key, when one is set.
+    pub(super) fn key(&self) -> Option<&str> {
+        self.key.as_deref()
+    }
+
+    /// The runtime requests run on.
+    pub(super) fn runtime(&self) -> &tokio::runtime::Runtime {
+        &self.rt
     }
 
     fn url(&self) -> String {
@@ -131,12 +153,19 @@ impl Llm {
         )
     }
 
-    /// One chat-completions call for `n` samples, with retries.
+    /// `n` samples of `messages`: one request asking for `n` choices, topped up with one request
+    /// per missing sample when the endpoint returns fewer (llama.cpp ignores `n`).
     pub fn complete(
         &mut self,
         messages: &[Message],
         n: u32,
     ) -> Vec<Result<Proposal, ProposeError>> {
+        if n == 0 {
+            return Vec::new();
+        }
+        if !self.cfg.use_n || self.n_honoured == Some(false) || n == 1 {
+            return self.each(&vec![messages.to_vec(); n as usize]);
+        }
         let fut = chat(
             self.http.clone(),
             self.url(),
@@ -145,7 +174,69 @@ impl Llm {
             messages.to_vec(),
             n,
         );
-        let out = self.rt.block_on(fut);
+        let mut out = match self.rt.block_on(fut) {
+            Reply::Choices(c) => c,
+            Reply::Failed(e) => return (0..n).map(|_| Err(e.clone())).collect(),
+        };
+        out.truncate(n as usize);
+        self.n_honoured = Some(out.len() == n as usize);
+        self.tally(&out);
+        if out.len() < n as usize {
+            let missing = n as usize - out.len();
+            out.extend(self.each(&vec![messages.to_vec(); missing]));
+        }
+        out
+    }
+
+    /// Whether the endpoint honours `n` (None until a request with `n` > 1 was answered).
+    pub fn n_honoured(&self) -> Option<bool> {
+        self.n_honoured
+    }
+
+    /// One single-choice request per conversation, `concurrency` at a time.
+    fn each(&mut self, conversations: &[Vec<Message>]) -> Vec<Result<Proposal, ProposeError>> {
+        let conc = self.cfg.concurrency.max(1);
+        let (http, url, key, cfg) = (
+            self.http.clone(),
+            self.url(),
+            self.key.clone(),
+            self.cfg.clone(),
+        );
+        let convs = conversations.to_vec();
+        let out = self.rt.block_on(async move {
+            let sem = std::sync::Arc::new(tokio::sync::Semaphore::new(conc));
+            let mut set = tokio::task::JoinSet::new();
+            for (k, msgs) in convs.into_iter().enumerate() {
+                let (http, url, key, cfg, sem) = (
+                    http.clone(),
+                    url.clone(),
+                    key.clone(),
+                    cfg.clone(),
+                    sem.clone(),
+                );
+                set.spawn(async move {
+                    let _permit = sem.acquire_owned().await;
+                    let one = match chat(http, url, key, cfg, msgs, 1).await {
+                        Reply::Choices(c) => c
+                            .into_iter()
+                            .next()
+                            .unwrap_or_else(|| Err(err("the endpoint returned no choice"))),
+                        Reply::Failed(e) => Err(e),
+                    };
+                    (k, one)
+                });
+            }
+            let mut out: Vec<Option<Result<Proposal, ProposeError>>> =
+                vec![None; conversations.len()];
+            while let Some(r) = set.join_next().await {
+                if let Ok((k, p)) = r {
+                    out[k] = Some(p);
+                }
+            }
+            out.into_iter()
+                .map(|p| p.unwrap_or_else(|| Err(err("the request task failed"))))
+                .collect::<Vec<_>>()
+        });
         self.tally(&out);
         out
     }
@@ -172,6 +263,16 @@ fn retry_after(h: &reqwest::header::HeaderMap) -> Option<f64> {
         .filter(|s| s.is_finite() && *s >= 0.0)
 }
 
+/// What one chat-completions exchange gave: the choices the endpoint returned (as many as it
+/// did), or why there were none.
+#[derive(Clone, Debug)]
+pub enum Reply {
+    /// Each returned choice, or why it cannot be used.
+    Choices(Vec<Result<Proposal, ProposeError>>),
+    /// The exchange failed as a whole.
+    Failed(ProposeError),
+}
+
 async fn chat(
     http: reqwest::Client,
     url: String,
@@ -179,13 +280,13 @@ async fn chat(
     cfg: LlmConfig,
     messages: Vec<Message>,
     n: u32,
-) -> Vec<Result<Proposal, ProposeError>> {
+) -> Reply {
     let mut body =
         json!({"model": cfg.model, "messages": messages, "temperature": cfg.temperature, "n": n});
     if let Some(m) = cfg.max_tokens {
         body["max_tokens"] = json!(m);
     }
-    let all_err = |e: ProposeError| (0..n).map(|_| Err(e.clone())).collect::<Vec<_>>();
+    let all_err = Reply::Failed;
     let mut attempt = 0u32;
     loop {
         let mut req = http.post(&url).json(&body);
@@ -203,7 +304,7 @@ async fn chat(
                             return all_err(err(format!("the reply from {url} was cut off: {e}")));
                         }
                     };
-                    return parse_reply(&text, n);
+                    return parse_reply(&text);
                 }
                 let text = resp.text().await.unwrap_or_default();
                 let snippet: String = text.chars().take(300).collect();
@@ -239,19 +340,16 @@ async fn chat(
     }
 }
 
-/// Parses a chat-completions reply into `n` proposals (missing choices are errors).
-pub fn parse_reply(text: &str, n: u32) -> Vec<Result<Proposal, ProposeError>> {
+/// Parses a chat-completions reply into its choices. A choice cut at the token limit is kept
+/// (marked truncated): its code may have closed before the cut.
+pub fn parse_reply(text: &str) -> Reply {
     let v: Value = match serde_json::from_str(text) {
         Ok(v) => v,
         Err(e) => {
             let snippet: String = text.chars().take(200).collect();
-            return (0..n)
-                .map(|_| {
-                    Err(err(format!(
-                        "the endpoint's reply is not JSON ({e}): {snippet}"
-                    )))
-                })
-                .collect();
+            return Reply::Failed(err(format!(
+                "the endpoint's reply is not JSON ({e}): {snippet}"
+            )));
         }
     };
     let usage = v.get("usage").map(|u| Usage {
@@ -267,23 +365,27 @@ pub fn parse_reply(text: &str, n: u32) -> Vec<Result<Proposal, ProposeError>> {
             .and_then(Value::as_str)
             .map(|m| format!(": {m}"))
             .unwrap_or_default();
-        return (0..n)
-            .map(|_| Err(err(format!("the endpoint's reply has no `choices`{msg}"))))
-            .collect();
+        return Reply::Failed(err(format!("the endpoint's reply has no `choices`{msg}")));
     };
-    (0..n as usize)
-        .map(|i| {
-            let c = choices.get(i).ok_or_else(|| err(format!("the endpoint returned {} choice(s) for n = {n}", choices.len())))?;
-            let content = c.pointer("/message/content").and_then(Value::as_str).ok_or_else(|| err("a choice has no message content"))?;
-            if c.get("finish_reason").and_then(Value::as_str) == Some("length") {
-                return Err(err(format!("the reply was truncated at the token limit ({} characters received); ask for a shorter reward or raise max_tokens", content.len())));
-            }
-            if content.trim().is_empty() {
-                return Err(err("the reply is empty"));
-            }
-            Ok(Proposal { reply: content.to_string(), usage })
-        })
-        .collect()
+    Reply::Choices(
+        choices
+            .iter()
+            .map(|c| {
+                let content = c
+                    .pointer("/message/content")
+                    .and_then(Value::as_str)
+                    .ok_or_else(|| err("a choice has no message content"))?;
+                if content.trim().is_empty() {
+                    return Err(err("the reply is empty"));
+                }
+                Ok(Proposal {
+                    reply: content.to_string(),
+                    usage,
+                    truncated: c.get("finish_reason").and_then(Value::as_str) == Some("length"),
+                })
+            })
+            .collect(),
+    )
 }
 
 impl Proposer for Llm {
@@ -296,55 +398,15 @@ impl Proposer for Llm {
         request: &Request,
         indices: &[u32],
     ) -> Vec<Result<Proposal, ProposeError>> {
-        if indices.is_empty() {
-            return Vec::new();
-        }
-        if self.cfg.use_n {
-            return self.complete(&request.messages, indices.len() as u32);
-        }
-        let conc = self.cfg.concurrency.max(1);
-        let (http, url, key, cfg) = (
-            self.http.clone(),
-            self.url(),
-            self.key.clone(),
-            self.cfg.clone(),
-        );
-        let msgs = request.messages.clone();
-        let out = self.rt.block_on(async move {
-            let sem = std::sync::Arc::new(tokio::sync::Semaphore::new(conc));
-            let mut set = tokio::task::JoinSet::new();
-            for (k, _) in indices.iter().enumerate() {
-                let (http, url, key, cfg, msgs, sem) = (
-                    http.clone(),
-                    url.clone(),
-                    key.clone(),
-                    cfg.clone(),
-                    msgs.clone(),
-                    sem.clone(),
-                );
-                set.spawn(async move {
-                    let _permit = sem.acquire_owned().await;
-                    (
-                        k,
-                        chat(http, url, key, cfg, msgs, 1)
-                            .await
-                            .pop()
-                            .expect("one result"),
-                    )
-                });
-            }
-            let mut out: Vec<Option<Result<Proposal, ProposeError>>> = vec![None; indices.len()];
-            while let Some(r) = set.join_next().await {
-                if let Ok((k, p)) = r {
-                    out[k] = Some(p);
-                }
-            }
-            out.into_iter()
-                .map(|p| p.unwrap_or_else(|| Err(err("the request task failed"))))
-                .collect::<Vec<_>>()
-        });
-        self.tally(&out);
-        out
+        self.complete(&request.messages, indices.len() as u32)
+    }
+
+    fn can_repair(&self) -> bool {
+        true
+    }
+
+    fn repair(&mut self, conversations: &[Vec<Message>]) -> Vec<Result<Proposal, ProposeError>> {
+        self.each(conversations)
     }
 }
 
@@ -354,34 +416,28 @@ mod tests {
 
     #[test]
     fn replies_are_parsed_and_bad_ones_explained() {
-        let good = r#"{"choices":[{"message":{"content":"a"},"finish_reason":"stop"},{"message":{"content":"b"},"finish_reason":"length"}],"usage":{"prompt_tokens":10,"completion_tokens":5}}"#;
-        let r = parse_reply(good, 3);
-        assert_eq!(r[0].as_ref().unwrap().reply, "a");
+        let good = r#"{"choices":[{"message":{"content":"a"},"finish_reason":"stop"},{"message":{"content":"b"},"finish_reason":"length"},{"message":{"content":" "}}],"usage":{"prompt_tokens":10,"completion_tokens":5}}"#;
+        let Reply::Choices(r) = parse_reply(good) else {
+            panic!("choices expected")
+        };
+        assert_eq!(r.len(), 3);
+        let a = r[0].as_ref().unwrap();
+        assert_eq!((a.reply.as_str(), a.truncated), ("a", false));
         assert_eq!(
-            r[0].as_ref().unwrap().usage,
+            a.usage,
             Some(Usage {
                 prompt_tokens: 10,
                 completion_tokens: 5
             })
         );
-        assert!(r[1].as_ref().unwrap_err().message.contains("truncated"));
-        assert!(
-            r[2].as_ref().unwrap_err().message.contains("1 choice")
-                || r[2].as_ref().unwrap_err().message.contains("2 choice")
-        );
-        assert!(
-            parse_reply("<html>", 1)[0]
-                .as_ref()
-                .unwrap_err()
-                .message
-                .contains("not JSON")
-        );
-        assert!(
-            parse_reply(r#"{"error":{"message":"bad key"}}"#, 1)[0]
-                .as_ref()
-                .unwrap_err()
-                .message
-                .contains("bad key")
-        );
+        let b = r[1].as_ref().unwrap();
+        assert_eq!((b.reply.as_str(), b.truncated), ("b", true));
+        assert!(r[2].as_ref().unwrap_err().message.contains("empty"));
+        let failed = |t: &str| match parse_reply(t) {
+            Reply::Failed(e) => e.message,
+            Reply::Choices(_) => panic!("failure expected for {t}"),
+        };
+        assert!(failed("<html>").contains("not JSON"));
+        assert!(failed(r#"{"error":{"message":"bad key"}}"#).contains("bad key"));
     }
 }

@@ -3,6 +3,7 @@
 //! OpenAI-compatible chat endpoint ([`llm`]); [`prompt`] builds what they are asked.
 
 pub mod llm;
+pub mod llm_check;
 pub mod offline;
 pub mod prompt;
 
@@ -62,6 +63,9 @@ pub struct Proposal {
     pub reply: String,
     /// Token usage, when the proposer reports it (shared by the samples of one request).
     pub usage: Option<Usage>,
+    /// The reply stopped at the token limit; its code is still used when its block closed.
+    #[serde(default)]
+    pub truncated: bool,
 }
 
 /// Why a proposal failed.
@@ -103,4 +107,23 @@ pub trait Proposer: Send {
         request: &Request,
         indices: &[u32],
     ) -> Vec<Result<Proposal, ProposeError>>;
+
+    /// Whether [`Proposer::repair`] can answer a follow-up turn (a language model can; the
+    /// offline proposer cannot).
+    fn can_repair(&self) -> bool {
+        false
+    }
+
+    /// One reply to each conversation: a candidate's prompt, its reply and a message with its
+    /// errors, asking for a corrected reward.
+    fn repair(&mut self, conversations: &[Vec<Message>]) -> Vec<Result<Proposal, ProposeError>> {
+        conversations
+            .iter()
+            .map(|_| {
+                Err(ProposeError::offline(
+                    "this proposer cannot repair a candidate",
+                ))
+            })
+            .collect()
+    }
 }

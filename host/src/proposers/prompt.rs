@@ -20,6 +20,8 @@ pub const ERROR_FEEDBACK: &str = include_str!("../../prompts/error_feedback.md")
 pub const EUREKA: &str = include_str!("../../prompts/eureka.md");
 /// Text2Reward: zero-shot, one round.
 pub const TEXT2REWARD: &str = include_str!("../../prompts/text2reward.md");
+/// A repair round: a candidate's errors, asking for the corrected reward.
+pub const REPAIR: &str = include_str!("../../prompts/repair.md");
 
 /// Fills `{key}` placeholders; unknown placeholders are left as written.
 pub fn fill(template: &str, vars: &[(&str, String)]) -> String {
@@ -64,6 +66,18 @@ pub fn feedback(errors: &[String]) -> String {
     fill(ERROR_FEEDBACK, &[("errors", list)])
 }
 
+/// The follow-up message of a repair round for a candidate that failed with `category`.
+pub fn repair(category: &str, message: &str) -> String {
+    let errors: String = message.lines().take(24).map(|l| format!("{l}\n")).collect();
+    fill(
+        REPAIR,
+        &[
+            ("category", category.to_string()),
+            ("errors", errors.trim_end().to_string()),
+        ],
+    )
+}
+
 /// The first-round prompt (also Text2Reward's when `zero_shot`).
 pub fn initial(spec: &TaskSpec, zero_shot: bool) -> Vec<Message> {
     messages(fill(
@@ -97,7 +111,12 @@ pub fn iterative(
     if units.is_empty() {
         shown.push_str("(no unit has been scored yet)\n");
     }
+    let example = units
+        .iter()
+        .find_map(|u| crate::core::snippet::parts(&u.snippet).ok().map(|p| p.func))
+        .unwrap_or_else(|| "upright".into());
     let mut vars = task_vars(spec);
+    vars.push(("example", example));
     vars.push(("units", shown.trim_end().to_string()));
     vars.push((
         "best",

@@ -33,14 +33,26 @@ fn build(source: &Path, task: &str, out: &Path, json: bool) -> Outcome {
     let spec = spec_of(task)?;
     let text = read_text(source)?;
     let c = compiler().map_err(|e| Failure::work(e.category(), e))?;
-    let compiled = c
-        .compile_text(&text, &Target::of(&spec))
-        .map_err(|e| Failure::work(e.category(), e))?;
+    // The path every candidate takes: a reply's code block, the rewrites with one clear meaning.
+    let reply = sdkre::evolve::ReplyText {
+        text,
+        truncated: false,
+    };
+    let built = sdkre::evolve::build_reply(&reply, &[], &Target::of(&spec), &c)
+        .map_err(|e| Failure::work(&e.category, e.message))?;
+    let edits = built.edits;
+    let compiled = built.result.map_err(|e| {
+        let mut m = e.message;
+        if !edits.is_empty() {
+            m.push_str(&format!("\n(after these rewrites: {})", edits.join("; ")));
+        }
+        Failure::work(&e.category, m)
+    })?;
     sdkre::util::atomic::write(out, &compiled.wasm)
         .map_err(|e| Failure::work("io", format!("cannot write {}: {e}", out.display())))?;
     if json {
         print_json(
-            &json!({"out": out, "bytes": compiled.wasm.len(), "units": compiled.units, "cached": compiled.cached, "rustc_secs": compiled.rustc_time.as_secs_f64(), "key": compiled.key}),
+            &json!({"out": out, "bytes": compiled.wasm.len(), "units": compiled.units, "cached": compiled.cached, "rustc_secs": compiled.rustc_time.as_secs_f64(), "key": compiled.key, "edits": edits}),
         );
     } else {
         let how = if compiled.cached {
@@ -54,6 +66,9 @@ fn build(source: &Path, task: &str, out: &Path, json: bool) -> Outcome {
             compiled.wasm.len(),
             compiled.units.join(", ")
         );
+        for e in &edits {
+            println!("  rewrote: {e}");
+        }
     }
     Ok(())
 }

@@ -9,6 +9,7 @@ mod decouple;
 mod eval;
 mod evolve;
 mod kb;
+mod llm;
 mod play;
 mod score;
 mod task;
@@ -55,6 +56,9 @@ enum Command {
     Evolve(evolve::EvolveArgs),
     /// Compose a reward from unit plugins (`kb export-unit`), usable wherever a reward is.
     Compose(compose::ComposeArgs),
+    /// Check the configured language-model endpoint.
+    #[command(subcommand)]
+    Llm(llm::LlmCmd),
 }
 
 fn main() -> ExitCode {
@@ -104,5 +108,6 @@ fn run(command: Command) -> Outcome {
         Command::Play(a) => play::run(a),
         Command::Evolve(a) => evolve::run(a),
         Command::Compose(a) => compose::run(a),
+        Command::Llm(c) => llm::run(c),
     }
 }

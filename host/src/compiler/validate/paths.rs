@@ -59,12 +59,20 @@ impl Checker {
         match first.as_str() {
             "std" | "core" | "alloc" if segs.len() > 1 => {
                 let second = second.unwrap_or_default();
-                if !ALLOWED_STD_MODULES.contains(&second) {
+                if ALLOWED_STD_MODULES.contains(&second) {
+                } else if STD_MODULES.contains(&second) {
                     self.report(
                         "host-path",
                         path.span(),
                         format!("`{}` reaches outside pure computation", segs.join("::")),
                         "rewards may use only arithmetic parts of std such as `f32`, `cmp`, `iter`; no I/O, threads, pointers or clocks",
+                    );
+                } else {
+                    self.report(
+                        "unknown-path",
+                        path.span(),
+                        format!("`{}` does not exist: std has no `{second}`", segs.join("::")),
+                        "use the methods of f32 values: `x.clamp(lo, hi)`, `x.min(y)`, `x.max(y)`, `x.abs()`, `x.sqrt()`, `x.exp()`",
                     );
                 }
             }
@@ -217,6 +225,53 @@ impl Checker {
     }
 }
 
+/// Every module of std, core and alloc that the allow-list leaves out: naming one is reaching for
+/// the host; naming anything else under `std::` names something that does not exist.
+const STD_MODULES: &[&str] = &[
+    "alloc",
+    "any",
+    "arch",
+    "ascii",
+    "assert_matches",
+    "async_iter",
+    "autodiff",
+    "backtrace",
+    "bstr",
+    "cell",
+    "collections",
+    "env",
+    "error",
+    "f128",
+    "f16",
+    "ffi",
+    "fmt",
+    "fs",
+    "future",
+    "hash",
+    "hint",
+    "intrinsics",
+    "io",
+    "mem",
+    "net",
+    "os",
+    "panic",
+    "pat",
+    "path",
+    "pin",
+    "prelude",
+    "process",
+    "ptr",
+    "random",
+    "range",
+    "rc",
+    "simd",
+    "sync",
+    "task",
+    "thread",
+    "time",
+    "unsafe_binder",
+];
+
 /// `use` trees allowed in a reward: the SDK prelude and names from std's arithmetic modules.
 fn use_is_allowed(tree: &syn::UseTree) -> bool {
     fn inner(prefix: &mut Vec<String>, tree: &syn::UseTree) -> bool {
@@ -229,11 +284,20 @@ fn use_is_allowed(tree: &syn::UseTree) -> bool {
             }
             syn::UseTree::Group(g) => g.items.iter().all(|t| inner(prefix, t)),
             syn::UseTree::Name(_) | syn::UseTree::Rename(_) | syn::UseTree::Glob(_) => {
-                let first = prefix.first().map(String::as_str);
-                let second = prefix.get(1).map(String::as_str).unwrap_or_default();
+                // The leaf counts as a segment: `use std::f32;` names the module `f32`, and
+                // `use sdkre_sdk::X;` must name something the SDK lets rewards use.
+                let leaf = match tree {
+                    syn::UseTree::Name(n) => n.ident.to_string(),
+                    syn::UseTree::Rename(r) => r.ident.to_string(),
+                    _ => "*".to_string(),
+                };
+                let mut full = prefix.clone();
+                full.push(leaf);
+                let first = full.first().map(String::as_str);
+                let second = full.get(1).map(String::as_str).unwrap_or_default();
                 match first {
                     Some("std" | "core") => ALLOWED_STD_MODULES.contains(&second),
-                    Some("sdkre_sdk") => prefix.len() == 1 || ALLOWED_SDK_PATHS.contains(&second),
+                    Some("sdkre_sdk") => ALLOWED_SDK_PATHS.contains(&second),
                     _ => false,
                 }
             }

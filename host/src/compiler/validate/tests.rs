@@ -139,6 +139,37 @@ fn signature_is_checked() {
 }
 
 #[test]
+fn use_leaves_are_checked_like_paths() {
+    for ok in [
+        "use std::f32;",
+        "use std::f32::consts::PI;",
+        "use sdkre_sdk::Vec3;",
+        "use core::cmp;",
+    ] {
+        assert!(validate(&format!("{ok}\n{}", wrap(""))).is_ok(), "{ok}");
+    }
+    for bad in [
+        "use std::fs;",
+        "use sdkre_sdk::reward_bindings;",
+        "use sdkre_sdk::*;",
+        "use std::*;",
+    ] {
+        assert_eq!(rules(&format!("{bad}\n{}", wrap(""))), vec!["use"], "{bad}");
+    }
+}
+
+#[test]
+fn std_names_that_do_not_exist_are_said_to_not_exist() {
+    let r = validate(&wrap("let p = std::clamp(1.0, 0.0, 2.0);")).unwrap_err();
+    assert_eq!(r.first_rule(), "unknown-path");
+    assert!(r.to_string().contains("std has no `clamp`"), "{r}");
+    assert_eq!(
+        rules(&wrap("let t = std::time::Instant::now();")),
+        vec!["host-path"]
+    );
+}
+
+#[test]
 fn doc_comments_and_prelude_uses_are_fine() {
     let src = "//! top\nuse sdkre_sdk::prelude::*;\nuse std::f32::consts::{PI, E};\n/// doc\n"
         .to_string()

@@ -114,6 +114,8 @@ pub fn decouple(src: &str) -> Result<Decoupled, DecoupleError> {
 /// A top-level `fn` or `const` of the source.
 pub(super) struct Item {
     name: String,
+    /// A `fn` (not a `const`).
+    is_fn: bool,
     start: usize,
     end: usize,
     idents: BTreeSet<String>,

@@ -61,12 +61,31 @@ impl Context<'_> {
                 include[last] = false;
             }
         }
+        // A unit that is a call of one of the reward's unit functions, `f(o)`, with nothing else
+        // around it, is that function: its snippet is the function itself (last, after what it
+        // needs), so a knowledge-base unit reused by a call is the same record again.
+        let only_call = if include.iter().all(|x| !x) {
+            value
+                .strip_suffix(&format!("({})", self.param))
+                .filter(|f| {
+                    !f.is_empty() && f.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                })
+                .and_then(|f| self.items.iter().position(|it| it.name == f && it.is_fn))
+        } else {
+            None
+        };
         let mut out = String::new();
         for (k, it) in self.items.iter().enumerate() {
-            if used[k] {
+            if used[k] && Some(k) != only_call {
                 out.push_str(&self.text(it.start, it.end));
                 out.push_str("\n\n");
             }
+        }
+        if let Some(k) = only_call {
+            let it = &self.items[k];
+            out.push_str(&self.text(it.start, it.end));
+            out.push('\n');
+            return out;
         }
         let mut fname = sanitize_ident(name);
         if self.items.iter().any(|it| it.name == fname) {

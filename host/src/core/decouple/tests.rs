@@ -189,3 +189,21 @@ fn a_unit_name_the_contract_refuses_is_not_a_unit() {
     let names: Vec<&str> = d.units.iter().map(|u| u.name.as_str()).collect();
     assert_eq!(names, ["ok_reward"]);
 }
+
+#[test]
+fn a_unit_that_calls_a_unit_function_is_that_function() {
+    let src = "const K: f32 = 2.0;\n\nfn pole_angle(o: &Obs) -> f32 {\n    K - o.pole_angle.abs()\n}\n\npub fn compute_reward(o: &Obs) -> (f32, RewDict) {\n    let a = pole_angle(o);\n    let b = pole_angle(o) * 2.0;\n    (a + b, rew_dict! { \"pole_angle\" => a, \"double\" => b })\n}\n";
+    let d = decouple(src).unwrap();
+    assert_eq!(
+        d.units[0].snippet,
+        "const K: f32 = 2.0;\n\nfn pole_angle(o: &Obs) -> f32 {\n    K - o.pole_angle.abs()\n}\n"
+    );
+    // Anything more than the call is a unit of its own.
+    assert!(
+        d.units[1]
+            .snippet
+            .contains("fn double(o: &Obs) -> f32 {\n    pole_angle(o) * 2.0\n}"),
+        "{}",
+        d.units[1].snippet
+    );
+}

@@ -44,6 +44,7 @@ pub(super) fn top_level_items(m: &str, depth: &[u32], skip: (usize, usize)) -> V
         let Some(end) = end else { continue };
         out.push(Item {
             name,
+            is_fn,
             start: whole.start(),
             end,
             idents: idents(&m[whole.end()..end]),

@@ -311,8 +311,11 @@ impl Proposer for Offline {
         indices
             .iter()
             .map(|&i| {
-                self.candidate(request, i)
-                    .map(|reply| Proposal { reply, usage: None })
+                self.candidate(request, i).map(|reply| Proposal {
+                    reply,
+                    usage: None,
+                    truncated: false,
+                })
             })
             .collect()
     }

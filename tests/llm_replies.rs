@@ -1,0 +1,165 @@
+//! Replies a real small model wrote to sdkre's own prompts (`tests/llm-replies/`, recorded from
+//! Qwen2.5-Coder-1.5B through llama.cpp), taken through the path `evolve` uses: reply -> code ->
+//! normalise (with the units the prompt showed) -> decouple -> validate -> compile.
+
+use sdkre::evolve::{PromptFile, ReplyText, build_reply};
+
+use crate::util::{compiler, root, target};
+
+/// What became of one reply.
+pub struct Outcome {
+    /// `TASK-NN`.
+    pub reply: String,
+    /// `ok`, or the failing category.
+    pub category: String,
+    /// The message (empty when ok).
+    pub message: String,
+    /// The rewrites normalisation made.
+    pub edits: Vec<String>,
+}
+
+/// Every recorded reply, in file order, through the shared path.
+pub fn replay_corpus() -> Vec<Outcome> {
+    let dir = root().join("tests/llm-replies");
+    let mut out = Vec::new();
+    for set in ["ball-balance", "cart-pole", "cart-pole-iter2", "quadcopter"] {
+        let task = set.trim_end_matches("-iter2");
+        let prompt: PromptFile = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("{set}.prompt.json"))).unwrap(),
+        )
+        .unwrap();
+        for k in 0..5 {
+            let name = format!("{set}-{k:02}");
+            let text = std::fs::read_to_string(dir.join(format!("{name}.md"))).unwrap();
+            let reply = ReplyText {
+                text,
+                truncated: false,
+            };
+            let (category, message, edits) =
+                match build_reply(&reply, &prompt.units, &target(task), compiler()) {
+                    Err(e) => (e.category, e.message, Vec::new()),
+                    Ok(b) => match (b.result, sdkre::core::decouple::decouple(&b.code)) {
+                        (Ok(_), Ok(_)) => ("ok".into(), String::new(), b.edits),
+                        (Ok(_), Err(e)) => ("decouple".into(), e.to_string(), b.edits),
+                        (Err(e), _) => (e.category, e.message, b.edits),
+                    },
+                };
+            out.push(Outcome {
+                reply: name,
+                category,
+                message,
+                edits,
+            });
+        }
+    }
+    out
+}
+
+/// Every reply's fate: `ok`, or the category and a piece of the message that tells the model
+/// exactly what to fix. The five failures are the model's own mistakes, with no one meaning to
+/// rewrite them to; repair rounds send these messages back.
+const EXPECTED: &[(&str, &str, &str)] = &[
+    ("ball-balance-00", "ok", ""),
+    (
+        "ball-balance-01",
+        "compile",
+        "no method named `z_axis` found for struct `sdkre_sdk::Vec3`",
+    ),
+    ("ball-balance-02", "ok", ""),
+    ("ball-balance-03", "ok", ""),
+    ("ball-balance-04", "ok", ""),
+    ("cart-pole-00", "ok", ""),
+    ("cart-pole-01", "ok", ""),
+    ("cart-pole-02", "ok", ""),
+    ("cart-pole-03", "ok", ""),
+    ("cart-pole-04", "ok", ""),
+    (
+        "cart-pole-iter2-00",
+        "compile",
+        "no field `pole_center` on type `&Obs`",
+    ),
+    (
+        "cart-pole-iter2-01",
+        "compile",
+        "cannot find value `unit_a` in this scope",
+    ),
+    ("cart-pole-iter2-02", "ok", ""),
+    ("cart-pole-iter2-03", "ok", ""),
+    (
+        "cart-pole-iter2-04",
+        "compile",
+        "cannot find value `cart_center` in this scope",
+    ),
+    ("quadcopter-00", "ok", ""),
+    (
+        "quadcopter-01",
+        "compile",
+        "available fields are: `target_offset`",
+    ),
+    ("quadcopter-02", "ok", ""),
+    ("quadcopter-03", "ok", ""),
+    ("quadcopter-04", "ok", ""),
+];
+
+#[test]
+fn recorded_replies_become_candidates_or_precise_errors() {
+    let outcomes = replay_corpus();
+    assert_eq!(outcomes.len(), EXPECTED.len());
+    for (o, (name, category, says)) in outcomes.iter().zip(EXPECTED) {
+        assert_eq!(&o.reply, name);
+        assert_eq!(&o.category, category, "{name}: {} {:?}", o.message, o.edits);
+        assert!(o.message.contains(says), "{name}: {}", o.message);
+        // A model is told where: every compile error quotes its line.
+        if *category == "compile" {
+            assert!(o.message.contains(" at line "), "{name}: {}", o.message);
+        }
+    }
+    let ok = outcomes.iter().filter(|o| o.category == "ok").count();
+    assert_eq!(
+        ok, 15,
+        "15 of 20 recorded replies become candidates with no extra model call"
+    );
+    // The rewrites that got them there, by the replies they fired on.
+    let fired = |what: &str| {
+        outcomes
+            .iter()
+            .filter(|o| o.edits.iter().any(|e| e.contains(what)))
+            .count()
+    };
+    assert_eq!(fired("(the SDK prelude is already in scope)"), 11);
+    assert_eq!(fired("added the knowledge-base unit"), 1);
+    assert_eq!(fired("called the unit function"), 1);
+    assert_eq!(fired("as `f32::clamp`"), 1);
+    assert_eq!(fired("as a float"), 1);
+}
+
+#[test]
+fn a_knowledge_base_unit_reused_by_a_call_is_the_same_record_again() {
+    let dir = root().join("tests/llm-replies");
+    let prompt: PromptFile = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("cart-pole-iter2.prompt.json")).unwrap(),
+    )
+    .unwrap();
+    let kb = sdkre::core::kb::KnowledgeBase::load(&dir.join("cart-pole-iter2.kb.json")).unwrap();
+    let reply = ReplyText {
+        text: std::fs::read_to_string(dir.join("cart-pole-iter2-03.md")).unwrap(),
+        truncated: false,
+    };
+    let built = build_reply(&reply, &prompt.units, &target("cart-pole"), compiler()).unwrap();
+    built.result.unwrap();
+    let d = sdkre::core::decouple::decouple(&built.code).unwrap();
+    for shown in &prompt.units {
+        let u = d
+            .units
+            .iter()
+            .find(|u| u.name == shown.name)
+            .expect("reused unit");
+        let hash = sdkre::core::kb::content_hash("cart-pole", &u.name, &u.snippet);
+        assert!(
+            kb.get(&hash).is_some(),
+            "{} is a new record:\n{}",
+            u.name,
+            u.snippet
+        );
+    }
+}
