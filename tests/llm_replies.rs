@@ -163,3 +163,87 @@ fn a_knowledge_base_unit_reused_by_a_call_is_the_same_record_again() {
         );
     }
 }
+
+/// Runs `sdkre evolve` on `task` against a server that answers like llama.cpp's (one choice
+/// per request, whatever `n` says) serving `script` in order, with no repair rounds: how many of
+/// the last iteration's five candidates trained.
+fn trained_through_evolve(task: &str, script: Vec<String>, iterations: u32, kb: Option<&str>) -> usize {
+    use crate::llm_server::{Canned, Server};
+    let d = crate::util::tmp();
+    let server = Server::start(
+        script
+            .iter()
+            .map(|r| Canned::choices(&[(r.as_str(), "stop")]))
+            .collect(),
+    );
+    let cfg = d.path().join("run.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "repair_rounds = 0\n[llm]\nbase_url = \"{}\"\nmodel = \"qwen2.5-coder-1.5b\"\ntimeout_secs = 5\nconcurrency = 1\n",
+            server.base_url
+        ),
+    )
+    .unwrap();
+    let out = d.path().join("run");
+    let mut args: Vec<String> = [
+        "evolve",
+        "--task",
+        task,
+        "--proposer",
+        "llm",
+        "--iterations",
+        &iterations.to_string(),
+        "--samples",
+        "5",
+        "--train-steps",
+        "4096",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    args.extend(["--config".into(), cfg.display().to_string()]);
+    args.extend(["--out".into(), out.display().to_string()]);
+    if let Some(k) = kb {
+        args.push("--kb".into());
+        args.push(root().join("tests/llm-replies").join(k).display().to_string());
+    }
+    let o = crate::util::sdkre()
+        .env("SDKRE_LLM_API_KEY", "sk-test")
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (0..5)
+        .filter(|j| {
+            let p = out.join(format!("iter_{iterations:02}/cand_{j:02}/result.json"));
+            let r: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+            r["fitness"].as_f64().is_some()
+        })
+        .count()
+}
+
+fn replies(set: &str) -> Vec<String> {
+    (0..5)
+        .map(|k| {
+            std::fs::read_to_string(root().join(format!("tests/llm-replies/{set}-{k:02}.md")))
+                .unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn recorded_replies_train_through_evolve_against_a_server_that_ignores_n() {
+    assert_eq!(trained_through_evolve("ball-balance", replies("ball-balance"), 1, None), 4);
+    assert_eq!(trained_through_evolve("cart-pole", replies("cart-pole"), 1, None), 5);
+    assert_eq!(trained_through_evolve("quadcopter", replies("quadcopter"), 1, None), 4);
+    // The second iteration's prompt shows the recorded knowledge base's units, as when the
+    // replies were written: the first iteration's replies hold no code, so nothing is added.
+    let mut script = vec!["I cannot write code today.".to_string(); 5];
+    script.extend(replies("cart-pole-iter2"));
+    assert_eq!(
+        trained_through_evolve("cart-pole", script, 2, Some("cart-pole-iter2.kb.json")),
+        2
+    );
+}
