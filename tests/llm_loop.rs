@@ -129,6 +129,18 @@ fn a_reply_that_does_not_compile_is_repaired_in_the_same_conversation() {
             .contains("no_such_field")
     );
     assert!(json(&out.join("iter_01/cand_01/result.json"))["repairs"].is_null());
+    let rec = json(&out.join("iter_01/record.json"));
+    assert_eq!(
+        (rec["ok"].as_u64(), rec["repaired"].as_u64()),
+        (Some(2), Some(1)),
+        "{rec}"
+    );
+    assert!(
+        o.stdout
+            .contains("1 of the 2 candidates that trained did after a repair round (1 without)"),
+        "{}",
+        o.stdout
+    );
     // Resuming asks nothing again.
     std::fs::remove_file(out.join("iter_01/record.json")).unwrap();
     std::fs::remove_file(cand.join("result.json")).unwrap();

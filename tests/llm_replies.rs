@@ -167,7 +167,12 @@ fn a_knowledge_base_unit_reused_by_a_call_is_the_same_record_again() {
 /// Runs `sdkre evolve` on `task` against a server that answers like llama.cpp's (one choice
 /// per request, whatever `n` says) serving `script` in order, with no repair rounds: how many of
 /// the last iteration's five candidates trained.
-fn trained_through_evolve(task: &str, script: Vec<String>, iterations: u32, kb: Option<&str>) -> usize {
+fn trained_through_evolve(
+    task: &str,
+    script: Vec<String>,
+    iterations: u32,
+    kb: Option<&str>,
+) -> usize {
     use crate::llm_server::{Canned, Server};
     let d = crate::util::tmp();
     let server = Server::start(
@@ -206,7 +211,13 @@ fn trained_through_evolve(task: &str, script: Vec<String>, iterations: u32, kb: 
     args.extend(["--out".into(), out.display().to_string()]);
     if let Some(k) = kb {
         args.push("--kb".into());
-        args.push(root().join("tests/llm-replies").join(k).display().to_string());
+        args.push(
+            root()
+                .join("tests/llm-replies")
+                .join(k)
+                .display()
+                .to_string(),
+        );
     }
     let o = crate::util::sdkre()
         .env("SDKRE_LLM_API_KEY", "sk-test")
@@ -235,9 +246,18 @@ fn replies(set: &str) -> Vec<String> {
 
 #[test]
 fn recorded_replies_train_through_evolve_against_a_server_that_ignores_n() {
-    assert_eq!(trained_through_evolve("ball-balance", replies("ball-balance"), 1, None), 4);
-    assert_eq!(trained_through_evolve("cart-pole", replies("cart-pole"), 1, None), 5);
-    assert_eq!(trained_through_evolve("quadcopter", replies("quadcopter"), 1, None), 4);
+    assert_eq!(
+        trained_through_evolve("ball-balance", replies("ball-balance"), 1, None),
+        4
+    );
+    assert_eq!(
+        trained_through_evolve("cart-pole", replies("cart-pole"), 1, None),
+        5
+    );
+    assert_eq!(
+        trained_through_evolve("quadcopter", replies("quadcopter"), 1, None),
+        4
+    );
     // The second iteration's prompt shows the recorded knowledge base's units, as when the
     // replies were written: the first iteration's replies hold no code, so nothing is added.
     let mut script = vec!["I cannot write code today.".to_string(); 5];

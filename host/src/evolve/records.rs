@@ -131,6 +131,9 @@ pub struct IterationRecord {
     pub ok: u32,
     /// Candidates that failed.
     pub failed: u32,
+    /// Of the candidates that trained, those that did only after a repair round.
+    #[serde(default)]
+    pub repaired: u32,
     /// Failures by category.
     pub failures: std::collections::BTreeMap<String, u32>,
     /// Stage times: prompt, propose and kb for the iteration, the rest summed over candidates.

@@ -61,6 +61,7 @@ pub(super) fn iteration_record(
             .then(|| ok.iter().filter_map(|r| r.fitness).sum::<f64>() / ok.len() as f64),
         ok: ok.len() as u32,
         failed: (results.len() - ok.len()) as u32,
+        repaired: ok.iter().filter(|r| !r.repairs.is_empty()).count() as u32,
         failures,
         times,
         wall,

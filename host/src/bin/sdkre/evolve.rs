@@ -333,6 +333,14 @@ fn print_summary(s: &Summary, dir: &std::path::Path) {
             r.kb_records
         );
     }
+    let repaired: u32 = s.per_iteration.iter().map(|r| r.repaired).sum();
+    if repaired > 0 {
+        let ok: u32 = s.per_iteration.iter().map(|r| r.ok).sum();
+        println!(
+            "{repaired} of the {ok} candidates that trained did after a repair round ({} without)",
+            ok - repaired
+        );
+    }
     match (&s.best_tps, &s.best_reward, &s.best_at) {
         (Some(b), Some(p), Some((i, j))) => println!(
             "\nbest TPS {b:.2} (iteration {i}, candidate {j}); best reward: {}",
