@@ -21,6 +21,22 @@ fn tasks_are_listed_and_shown() {
     for t in ["cart-pole", "ball-balance", "quadcopter"] {
         assert!(o.stdout.contains(t), "{}", o.stdout);
     }
+    let line = |name: &str| {
+        o.stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("{name} in\n{}", o.stdout))
+            .split_whitespace()
+            .take(5)
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    assert_eq!(line("ant"), "ant obs 60 act 8");
+    assert_eq!(line("humanoid"), "humanoid obs 108 act 21");
+    let view = ok(&["task", "show", "humanoid", "--view"]).stdout;
+    assert!(view.contains("pub dof_force: [f32; 21],"), "{view}");
+    let layout = ok(&["task", "show", "ant", "--layout"]).stdout;
+    assert!(layout.contains("row-width   72"), "{layout}");
     assert!(
         ok(&["task", "show", "cart-pole", "--view"])
             .stdout

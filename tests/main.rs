@@ -10,5 +10,6 @@ mod evolve;
 mod llm_loop;
 mod llm_replies;
 mod llm_server;
+mod robots;
 mod sandbox;
 mod units;

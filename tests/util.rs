@@ -34,7 +34,7 @@ pub fn sandbox() -> &'static Sandbox {
 
 /// The compile target of a task.
 pub fn target(task: &str) -> Target {
-    Target::of(&(sdkre_tasks::entry(task).unwrap().spec)())
+    Target::of(&sdkre_tasks::resolve(task).unwrap().spec)
 }
 
 /// A fixture file's text.

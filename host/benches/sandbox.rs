@@ -16,7 +16,7 @@ fn rows(task: &str, n: usize) -> Vec<f32> {
 }
 
 fn target(task: &str) -> Target {
-    Target::of(&(sdkre_tasks::entry(task).unwrap().spec)())
+    Target::of(&sdkre_tasks::resolve(task).unwrap().spec)
 }
 
 fn reward_call(c: &mut Criterion) {

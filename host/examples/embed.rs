@@ -16,7 +16,7 @@ use sdkre::reward::{RewardFn, RewardOutput};
 use sdkre::sandbox::{Sandbox, SandboxLimits};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let spec = (sdkre_tasks::entry("cart-pole")?.spec)();
+    let spec = sdkre_tasks::resolve("cart-pole")?.spec;
     let layout = spec.layout();
     let wasm = match std::env::args().nth(1) {
         Some(path) => std::fs::read(path)?,

@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let mut components = Vec::new();
     if args.len() == 1 {
-        let spec = (sdkre_tasks::entry(task)?.spec)();
+        let spec = sdkre_tasks::resolve(task)?.spec;
         let source =
             sdkre::compiler::native::human::source(task).ok_or("no human reward source")?;
         let wasm = Compiler::new()?.compile(source, &Target::of(&spec))?.wasm;

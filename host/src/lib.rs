@@ -13,7 +13,7 @@
 //! use sdkre::reward::{RewardFn, RewardOutput};
 //! use sdkre::sandbox::{Sandbox, SandboxLimits};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let spec = (sdkre_tasks::entry("cart-pole")?.spec)();
+//! let spec = sdkre_tasks::resolve("cart-pole")?.spec;
 //! let source = sdkre::compiler::native::human::source("cart-pole").unwrap();
 //! let wasm = Compiler::new()?.compile(source, &Target::of(&spec))?.wasm; // or std::fs::read("r.wasm")
 //!

@@ -19,7 +19,7 @@ use rapier3d::prelude::*;
 
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{Env, EnvRng};
+use crate::vec_env::{BuiltIn, Env, EnvRng};
 use crate::world::{Sets, World};
 
 /// Tray radius, m.
@@ -76,12 +76,12 @@ impl BallBalance {
     }
 }
 
-impl Env for BallBalance {
+impl BuiltIn for BallBalance {
     fn spec() -> TaskSpec {
         TaskSpec {
-            name: "ball-balance",
+            name: "ball-balance".into(),
             description: "Keep a ball balanced at the centre of a round tray (radius 0.4 m) by tilting the tray \
-                          with three vertical legs, without letting the ball roll off.",
+                          with three vertical legs, without letting the ball roll off.".into(),
             obs: vec![
                 Field::array(
                     "leg_pos",
@@ -108,11 +108,12 @@ impl Env for BallBalance {
                     "1 when the ball touches the tray, else 0",
                 ),
             ],
+            extra: Vec::new(),
             act_dim: 3,
-            act_doc: "actions[i]: target extension of leg i, -1..1 maps to -0.08..0.08 m (legs at 90, 210 and 330 degrees around z)",
+            act_doc: "actions[i]: target extension of leg i, -1..1 maps to -0.08..0.08 m (legs at 90, 210 and 330 degrees around z)".into(),
             max_episode_steps: 500,
             control_dt: DT,
-            tps_doc: "mean number of steps the ball stays on the tray per episode (max 500)",
+            tps_doc: "mean number of steps the ball stays on the tray per episode (max 500)".into(),
         }
     }
 
@@ -164,7 +165,9 @@ impl Env for BallBalance {
             touching: true,
         }
     }
+}
 
+impl Env for BallBalance {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         self.legs = [0.0; 3];

@@ -15,7 +15,7 @@ use rapier3d::prelude::*;
 
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{Env, EnvRng};
+use crate::vec_env::{BuiltIn, Env, EnvRng};
 use crate::world::{Sets, World};
 
 /// Largest force on the cart, N.
@@ -44,12 +44,12 @@ impl CartPole {
     }
 }
 
-impl Env for CartPole {
+impl BuiltIn for CartPole {
     fn spec() -> TaskSpec {
         TaskSpec {
-            name: "cart-pole",
+            name: "cart-pole".into(),
             description: "Balance a pole upright on a cart by pushing the cart left or right along a rail, \
-                          without the pole leaning past 12 degrees or the cart leaving the 2.4 m track.",
+                          without the pole leaning past 12 degrees or the cart leaving the 2.4 m track.".into(),
             obs: vec![
                 Field::scalar(
                     "cart_pos",
@@ -64,11 +64,12 @@ impl Env for CartPole {
                 ),
                 Field::scalar("pole_vel", "rad/s", "pole angular velocity"),
             ],
+            extra: Vec::new(),
             act_dim: 1,
-            act_doc: "actions: horizontal force on the cart, -1..1 maps to -10..10 N (positive pushes towards +x)",
+            act_doc: "actions: horizontal force on the cart, -1..1 maps to -10..10 N (positive pushes towards +x)".into(),
             max_episode_steps: 500,
             control_dt: 0.02,
-            tps_doc: "mean episode length in steps (max 500)",
+            tps_doc: "mean episode length in steps (max 500)".into(),
         }
     }
 
@@ -127,7 +128,9 @@ impl Env for CartPole {
             state: [0.0; 4],
         }
     }
+}
 
+impl Env for CartPole {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         let s: [f32; 4] = std::array::from_fn(|_| rng.random_range(-0.05..0.05));

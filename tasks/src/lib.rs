@@ -2,24 +2,29 @@
 //!
 //! Every task is vectorised over N environments ([`VecTask`]), seeded, with named observation
 //! fields ([`TaskSpec`]), terminations and truncations with auto-reset, and a ground-truth Task
-//! Performance Score computed by the task itself. The registry is [`TASKS`]; [`make`] builds one
-//! by name.
+//! Performance Score computed by the task itself. [`resolve`] finds a task by name, or loads one
+//! from a task file; [`make`] builds a batch of it.
 //!
-//! The trait is built for what comes later too (ant, humanoid, dexterous hands): an [`Env`] owns
-//! an arbitrary rapier world (multibodies, many actuators, contacts), reports its observation as
-//! named fields of any width, and decides its own termination and per-step performance.
+//! Cart-pole, ball-balance and the quadcopter are written in Rust ([`BuiltIn`]); the ant, the
+//! humanoid and any robot a user brings are data: an MJCF model and a TOML task file
+//! ([`robot`]), the built-in ones compiled into the binary from `tasks/models/`.
 
 pub mod ball_balance;
 pub mod cart_pole;
 pub mod quadcopter;
+pub mod robot;
 pub mod spec;
 pub mod tps;
 pub mod vec_env;
 pub mod world;
 
-pub use spec::{Field, FieldKind, Layout, PlacedField, TaskSpec};
+pub use robot::TaskFileError;
+pub use spec::{Field, FieldKind, Layout, PlacedField, TaskSpec, Text};
 pub use tps::{TpsAgg, TpsTracker};
-pub use vec_env::{Env, EnvRng, VecTask};
+pub use vec_env::{BuiltIn, Env, EnvRng, VecTask};
+
+use std::path::Path;
+use std::sync::{Arc, OnceLock};
 
 /// How an environment's step ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -78,8 +83,11 @@ pub enum TaskError {
         value: f32,
     },
     /// No task of that name.
-    #[error("unknown task `{0}`; known tasks: {known}", known = names().join(", "))]
+    #[error("unknown task `{0}`; known tasks: {known} (or a path to a task file, `.toml`)", known = names().join(", "))]
     Unknown(String),
+    /// A task file (or its model) that cannot be used.
+    #[error("{0}")]
+    File(#[from] TaskFileError),
 }
 
 /// A batch of environments of one task.
@@ -101,55 +109,148 @@ pub trait Task: Send {
     fn stats(&self) -> TaskStats;
 }
 
-/// A registered task.
-pub struct TaskEntry {
-    /// Task identifier.
-    pub name: &'static str,
-    /// Its spec.
-    pub spec: fn() -> TaskSpec,
-    /// Builds `n_envs` environments stepped on `threads` threads.
-    pub make: fn(n_envs: usize, threads: usize) -> Box<dyn Task>,
+/// A task ready to be built: its spec, what its file says besides, and how to make batches.
+#[derive(Clone)]
+pub struct TaskDef {
+    /// The spec.
+    pub spec: TaskSpec,
+    /// Where it is defined: `built-in`, or the task file's path.
+    pub source: String,
+    /// The training settings of its task file (`[train]`): a partial `sdkre train` config.
+    pub train: Option<toml::Table>,
+    /// The offline proposer's unit library of its task file: (name, expression).
+    pub offline: Vec<(String, String)>,
+    maker: Maker,
 }
 
-fn boxed<E: Env + 'static>(n: usize, threads: usize) -> Box<dyn Task> {
-    Box::new(VecTask::<E>::new(n, threads))
+#[derive(Clone)]
+enum Maker {
+    BuiltIn(fn(usize, usize) -> Box<dyn Task>),
+    Robot(Arc<robot::RobotDef>),
 }
 
-/// Every task, in order of difficulty.
-pub const TASKS: &[TaskEntry] = &[
-    TaskEntry {
-        name: "cart-pole",
-        spec: <cart_pole::CartPole as Env>::spec,
-        make: boxed::<cart_pole::CartPole>,
-    },
-    TaskEntry {
-        name: "ball-balance",
-        spec: <ball_balance::BallBalance as Env>::spec,
-        make: boxed::<ball_balance::BallBalance>,
-    },
-    TaskEntry {
-        name: "quadcopter",
-        spec: <quadcopter::Quadcopter as Env>::spec,
-        make: boxed::<quadcopter::Quadcopter>,
-    },
+impl std::fmt::Debug for TaskDef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TaskDef")
+            .field("name", &self.spec.name)
+            .field("source", &self.source)
+            .finish()
+    }
+}
+
+impl TaskDef {
+    /// `n_envs` environments stepped on `threads` threads.
+    pub fn make(&self, n_envs: usize, threads: usize) -> Box<dyn Task> {
+        match &self.maker {
+            Maker::BuiltIn(f) => f(n_envs, threads),
+            Maker::Robot(def) => {
+                let def = def.clone();
+                Box::new(VecTask::with(
+                    def.spec.clone(),
+                    def.tps_agg(),
+                    n_envs,
+                    threads,
+                    || def.env(),
+                ))
+            }
+        }
+    }
+
+    fn robot(def: Arc<robot::RobotDef>, source: String) -> TaskDef {
+        TaskDef {
+            spec: def.spec.clone(),
+            source,
+            train: def.file.train.clone(),
+            offline: def
+                .file
+                .offline
+                .iter()
+                .map(|u| (u.name.clone(), u.body.clone()))
+                .collect(),
+            maker: Maker::Robot(def),
+        }
+    }
+}
+
+fn built_in<E: BuiltIn + 'static>() -> TaskDef {
+    TaskDef {
+        spec: E::spec(),
+        source: "built-in".into(),
+        train: None,
+        offline: Vec::new(),
+        maker: Maker::BuiltIn(|n, threads| Box::new(VecTask::<E>::new(n, threads))),
+    }
+}
+
+/// The task files of the built-in robots, with their models: (name, task file, model file, model).
+const MODELS: &[(&str, &str, &str, &str)] = &[
+    (
+        "ant",
+        include_str!("../models/ant.toml"),
+        "ant.xml",
+        include_str!("../models/ant.xml"),
+    ),
+    (
+        "humanoid",
+        include_str!("../models/humanoid.toml"),
+        "humanoid.xml",
+        include_str!("../models/humanoid.xml"),
+    ),
 ];
 
-/// The names of every task.
-pub fn names() -> Vec<&'static str> {
-    TASKS.iter().map(|t| t.name).collect()
+/// A built-in robot, parsed once.
+fn model_task(name: &str) -> Option<Result<TaskDef, TaskError>> {
+    static CACHE: OnceLock<Vec<Result<Arc<robot::RobotDef>, TaskFileError>>> = OnceLock::new();
+    let all = CACHE.get_or_init(|| {
+        MODELS
+            .iter()
+            .map(|(n, toml, xml_name, xml)| {
+                let path = Path::new("tasks/models").join(format!("{n}.toml"));
+                robot::parse(toml, &path, |_| {
+                    Ok((xml.to_string(), Path::new("tasks/models").join(xml_name)))
+                })
+                .map(Arc::new)
+            })
+            .collect()
+    });
+    let k = MODELS.iter().position(|(n, ..)| *n == name)?;
+    Some(match &all[k] {
+        Ok(def) => Ok(TaskDef::robot(def.clone(), "built-in".into())),
+        Err(e) => Err(TaskError::File(e.clone())),
+    })
 }
 
-/// The registry entry of a task.
-pub fn entry(name: &str) -> Result<&'static TaskEntry, TaskError> {
-    TASKS
-        .iter()
-        .find(|t| t.name == name)
-        .ok_or_else(|| TaskError::Unknown(name.to_string()))
+/// The names of every built-in task, in order of difficulty.
+pub fn names() -> Vec<&'static str> {
+    vec!["cart-pole", "ball-balance", "quadcopter", "ant", "humanoid"]
+}
+
+/// Every built-in task, in order of difficulty.
+pub fn built_ins() -> Vec<TaskDef> {
+    names()
+        .into_iter()
+        .map(|n| resolve(n).expect("built-in tasks load"))
+        .collect()
+}
+
+/// A task by its built-in name, or the task file at that path (`.toml`).
+pub fn resolve(name: &str) -> Result<TaskDef, TaskError> {
+    match name {
+        "cart-pole" => Ok(built_in::<cart_pole::CartPole>()),
+        "ball-balance" => Ok(built_in::<ball_balance::BallBalance>()),
+        "quadcopter" => Ok(built_in::<quadcopter::Quadcopter>()),
+        n if n.ends_with(".toml") => {
+            let path = Path::new(n);
+            let def = robot::load(path)?;
+            Ok(TaskDef::robot(Arc::new(def), path.display().to_string()))
+        }
+        n => model_task(n).unwrap_or_else(|| Err(TaskError::Unknown(n.to_string()))),
+    }
 }
 
 /// Builds `n_envs` environments of the named task on `threads` threads.
 pub fn make(name: &str, n_envs: usize, threads: usize) -> Result<Box<dyn Task>, TaskError> {
-    Ok((entry(name)?.make)(n_envs, threads))
+    Ok(resolve(name)?.make(n_envs, threads))
 }
 
 /// A task stepped with actions drawn uniformly from [-1, 1]: the rollouts `sdkre eval`, the

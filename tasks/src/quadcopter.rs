@@ -19,7 +19,7 @@ use rapier3d::prelude::*;
 
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{Env, EnvRng};
+use crate::vec_env::{BuiltIn, Env, EnvRng};
 use crate::world::{Sets, World};
 
 /// The target position, m.
@@ -70,12 +70,12 @@ impl Quadcopter {
     }
 }
 
-impl Env for Quadcopter {
+impl BuiltIn for Quadcopter {
     fn spec() -> TaskSpec {
         TaskSpec {
-            name: "quadcopter",
+            name: "quadcopter".into(),
             description: "Fly a quadcopter from its start point to the target 1 m above the origin and hover there, \
-                          using four rotor thrusts and two servo joints on each of its four arms.",
+                          using four rotor thrusts and two servo joints on each of its four arms.".into(),
             obs: vec![
                 Field::vec3(
                     "target_offset",
@@ -99,12 +99,13 @@ impl Env for Quadcopter {
                     "arm joint angles: 4 arm pitches then 4 rotor rolls, each within +-0.52",
                 ),
             ],
+            extra: Vec::new(),
             act_dim: 12,
             act_doc: "actions[0..8]: joint angle targets (4 arm pitches, 4 rotor rolls), -1..1 maps to -30..30 degrees\n\
-                      actions[8..12]: rotor thrusts, -1..1 maps to 0..4 N each (about -0.14 each hovers)",
+                      actions[8..12]: rotor thrusts, -1..1 maps to 0..4 N each (about -0.14 each hovers)".into(),
             max_episode_steps: 500,
             control_dt: DT,
-            tps_doc: "minus the mean distance to the target over an episode, m (0 is best)",
+            tps_doc: "minus the mean distance to the target over an episode, m (0 is best)".into(),
         }
     }
 
@@ -206,7 +207,9 @@ impl Env for Quadcopter {
         q.read_state();
         q
     }
+}
 
+impl Env for Quadcopter {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         if let Some((mb, _)) = self.world.sets.multibody_joints.get_mut(self.joints[0]) {

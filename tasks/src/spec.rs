@@ -5,6 +5,7 @@
 //! The reward sees one row per environment: every observation field, then the action applied in
 //! the step, as the field `actions`. The policy sees the observation fields only.
 
+use std::borrow::Cow;
 use std::fmt::Write as _;
 
 use serde::Serialize;
@@ -35,50 +36,53 @@ impl FieldKind {
     }
 }
 
+/// Text of a spec: static for the built-in tasks, owned for tasks loaded from files.
+pub type Text = Cow<'static, str>;
+
 /// One named observation field.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct Field {
     /// Field name, a Rust identifier.
-    pub name: &'static str,
+    pub name: Text,
     /// Number of `f32` values.
     pub width: usize,
     /// Type in the `Obs` view.
     pub kind: FieldKind,
     /// Physical unit, such as `m`, `m/s`, `rad`.
-    pub unit: &'static str,
+    pub unit: Text,
     /// One-line description.
-    pub doc: &'static str,
+    pub doc: Text,
 }
 
 impl Field {
     /// A scalar field.
     pub const fn scalar(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
         Field {
-            name,
+            name: Cow::Borrowed(name),
             width: 1,
             kind: FieldKind::Scalar,
-            unit,
-            doc,
+            unit: Cow::Borrowed(unit),
+            doc: Cow::Borrowed(doc),
         }
     }
     /// A 3-vector field.
     pub const fn vec3(name: &'static str, unit: &'static str, doc: &'static str) -> Field {
         Field {
-            name,
+            name: Cow::Borrowed(name),
             width: 3,
             kind: FieldKind::Vec3,
-            unit,
-            doc,
+            unit: Cow::Borrowed(unit),
+            doc: Cow::Borrowed(doc),
         }
     }
     /// A quaternion field, (x, y, z, w).
     pub const fn quat(name: &'static str, doc: &'static str) -> Field {
         Field {
-            name,
+            name: Cow::Borrowed(name),
             width: 4,
             kind: FieldKind::Quat,
-            unit: "",
-            doc,
+            unit: Cow::Borrowed(""),
+            doc: Cow::Borrowed(doc),
         }
     }
     /// An array field of `width` values.
@@ -89,11 +93,11 @@ impl Field {
         doc: &'static str,
     ) -> Field {
         Field {
-            name,
+            name: Cow::Borrowed(name),
             width,
             kind: FieldKind::Array,
-            unit,
-            doc,
+            unit: Cow::Borrowed(unit),
+            doc: Cow::Borrowed(doc),
         }
     }
 }
@@ -102,21 +106,24 @@ impl Field {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TaskSpec {
     /// Task identifier, e.g. `cart-pole`.
-    pub name: &'static str,
+    pub name: Text,
     /// One sentence for the language model (as Eureka gives it).
-    pub description: &'static str,
-    /// Observation fields, in row order.
+    pub description: Text,
+    /// Observation fields, in row order: what the policy sees.
     pub obs: Vec<Field>,
+    /// Fields only the reward sees, after the observation fields in the row (the state a reward
+    /// needs that the policy does not observe, such as the progress towards a target).
+    pub extra: Vec<Field>,
     /// Number of action values.
     pub act_dim: usize,
     /// One line per action value: what it drives and its range.
-    pub act_doc: &'static str,
+    pub act_doc: Text,
     /// Steps after which an episode is truncated.
     pub max_episode_steps: u32,
     /// Control period in seconds.
     pub control_dt: f32,
     /// How the task's TPS is defined, in words.
-    pub tps_doc: &'static str,
+    pub tps_doc: Text,
 }
 
 /// A field placed in the flat row.
@@ -148,14 +155,20 @@ impl TaskSpec {
         self.obs.iter().map(|f| f.width).sum()
     }
 
-    /// Values of the reward row per environment: observations plus actions.
-    pub fn row_width(&self) -> usize {
-        self.obs_width() + self.act_dim
+    /// Values an environment writes per step: the observation and the reward-only fields.
+    pub fn fields_width(&self) -> usize {
+        self.obs_width() + self.extra.iter().map(|f| f.width).sum::<usize>()
     }
 
-    /// The reward row's fields: the observation fields, then `actions`.
+    /// Values of the reward row per environment: observations, reward-only fields, actions.
+    pub fn row_width(&self) -> usize {
+        self.fields_width() + self.act_dim
+    }
+
+    /// The reward row's fields: the observation fields, the reward-only fields, then `actions`.
     pub fn row_fields(&self) -> Vec<Field> {
         let mut fields = self.obs.clone();
+        fields.extend(self.extra.iter().cloned());
         let actions = if self.act_dim == 1 {
             Field::scalar("actions", "", "the action applied in this step, in [-1, 1]")
         } else {
@@ -350,9 +363,9 @@ mod tests {
     fn sdk_obs_views_match_the_task_specs() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../guests/sdk/src/obs");
         let bless = std::env::var_os("SDKRE_BLESS").is_some();
-        for t in crate::TASKS {
-            let spec = (t.spec)();
-            let path = dir.join(format!("{}.rs", t.name.replace('-', "_")));
+        for t in crate::built_ins() {
+            let spec = t.spec;
+            let path = dir.join(format!("{}.rs", spec.name.replace('-', "_")));
             let want = spec.sdk_obs_module();
             if bless {
                 std::fs::write(&path, &want).unwrap();
@@ -369,19 +382,20 @@ mod tests {
 
     fn spec() -> TaskSpec {
         TaskSpec {
-            name: "toy",
-            description: "A toy.",
+            name: "toy".into(),
+            description: "A toy.".into(),
             obs: vec![
                 Field::scalar("x", "m", "position"),
                 Field::vec3("v", "m/s", "velocity"),
                 Field::quat("q", "orientation"),
                 Field::array("j", 2, "rad", "joints"),
             ],
+            extra: Vec::new(),
             act_dim: 2,
-            act_doc: "a\nb",
+            act_doc: "a\nb".into(),
             max_episode_steps: 10,
             control_dt: 0.02,
-            tps_doc: "none",
+            tps_doc: "none".into(),
         }
     }
 
@@ -391,7 +405,7 @@ mod tests {
         let offsets: Vec<(&str, usize, usize)> = l
             .fields
             .iter()
-            .map(|p| (p.field.name, p.offset, p.field.width))
+            .map(|p| (p.field.name.as_ref(), p.offset, p.field.width))
             .collect();
         assert_eq!(
             offsets,
@@ -412,7 +426,7 @@ mod tests {
     fn layout_hash_changes_with_the_layout_only() {
         let a = spec().layout().hash;
         let mut s = spec();
-        s.description = "Another description.";
+        s.description = "Another description.".into();
         assert_eq!(s.layout().hash, a, "docs do not change the hash");
         s.obs.swap(0, 1);
         assert_ne!(s.layout().hash, a, "order does");

@@ -18,17 +18,12 @@ pub type EnvRng = ChaCha8Rng;
 
 /// One environment: a small physics world and its rules.
 pub trait Env: Send + Sized {
-    /// The task's spec.
-    fn spec() -> TaskSpec;
-    /// How the task's per-step performance values make an episode's TPS.
-    fn tps_agg() -> TpsAgg;
-    /// A new environment (its world built once; `reset` is called before use).
-    fn new() -> Self;
     /// Starts a new episode from a random initial state.
     fn reset(&mut self, rng: &mut EnvRng);
     /// Applies one action (values already clamped to [-1, 1]) and advances one control step.
     fn step(&mut self, action: &[f32]);
-    /// Writes the observation row.
+    /// Writes the observation fields, then the reward-only fields
+    /// ([`TaskSpec::fields_width`] values).
     fn observe(&self, obs: &mut [f32]);
     /// Whether the episode failed (the env is reset after this step).
     fn terminated(&self) -> bool;
@@ -38,8 +33,22 @@ pub trait Env: Send + Sized {
     fn healthy(&self) -> bool;
 }
 
+/// A task written in Rust: its spec, TPS rule and constructor need no data.
+pub trait BuiltIn: Env {
+    /// The task's spec.
+    fn spec() -> TaskSpec;
+    /// How the task's per-step performance values make an episode's TPS.
+    fn tps_agg() -> TpsAgg;
+    /// A new environment (its world built once; `reset` is called before use).
+    fn new() -> Self;
+}
+
 struct Slot<E> {
     env: E,
+    /// The fields an env writes after an auto-reset (observation and reward-only).
+    fresh: Vec<f32>,
+    /// The action, clamped to [-1, 1].
+    clamped: Vec<f32>,
     rng: EnvRng,
     steps: u32,
     perf_sum: f64,
@@ -72,27 +81,38 @@ impl<E: Env> Slot<E> {
         row: &mut [f32],
         obs: &mut [f32],
     ) -> Done {
-        let mut clamped = [0.0f32; 32];
-        let a = &mut clamped[..action.len()];
-        for (c, x) in a.iter_mut().zip(action) {
-            *c = x.clamp(-1.0, 1.0);
-        }
+        let mut clamped = std::mem::take(&mut self.clamped);
+        clamped.clear();
+        clamped.extend(action.iter().map(|x| x.clamp(-1.0, 1.0)));
+        let done = self.step_clamped(spec, agg, &clamped, row, obs);
+        self.clamped = clamped;
+        done
+    }
+
+    fn step_clamped(
+        &mut self,
+        spec: &TaskSpec,
+        agg: TpsAgg,
+        a: &[f32],
+        row: &mut [f32],
+        obs: &mut [f32],
+    ) -> Done {
         self.env.step(a);
         self.ended = None;
         self.blown_up = false;
-        let ow = spec.obs_width();
+        let (ow, fw) = (spec.obs_width(), spec.fields_width());
         if !self.env.healthy() {
             // A physics blow-up: reset, count it, and report the fresh state so nothing
             // non-finite leaves the task. The episode does not count towards TPS.
             self.blown_up = true;
             self.reset();
-            self.env.observe(&mut row[..ow]);
-            row[ow..].copy_from_slice(a);
+            self.env.observe(&mut row[..fw]);
+            row[fw..].copy_from_slice(a);
             obs.copy_from_slice(&row[..ow]);
             return Done::Terminated;
         }
-        self.env.observe(&mut row[..ow]);
-        row[ow..].copy_from_slice(a);
+        self.env.observe(&mut row[..fw]);
+        row[fw..].copy_from_slice(a);
         self.steps += 1;
         self.perf_sum += self.env.perf();
         let done = if self.env.terminated() {
@@ -105,7 +125,8 @@ impl<E: Env> Slot<E> {
         if done != Done::No {
             self.ended = Some(self.episode_tps(agg));
             self.reset();
-            self.env.observe(obs);
+            self.env.observe(&mut self.fresh);
+            obs.copy_from_slice(&self.fresh[..ow]);
         } else {
             obs.copy_from_slice(&row[..ow]);
         }
@@ -124,13 +145,28 @@ pub struct VecTask<E: Env> {
     blowups: u64,
 }
 
-impl<E: Env> VecTask<E> {
+impl<E: BuiltIn> VecTask<E> {
     /// `n_envs` environments stepped on `threads` threads (1 = the calling thread only).
     pub fn new(n_envs: usize, threads: usize) -> VecTask<E> {
-        let spec = E::spec();
+        VecTask::with(E::spec(), E::tps_agg(), n_envs, threads, E::new)
+    }
+}
+
+impl<E: Env> VecTask<E> {
+    /// `n_envs` environments made by `make`, of the task `spec` whose TPS aggregates by `agg`.
+    pub fn with(
+        spec: TaskSpec,
+        agg: TpsAgg,
+        n_envs: usize,
+        threads: usize,
+        mut make: impl FnMut() -> E,
+    ) -> VecTask<E> {
+        let fw = spec.fields_width();
         let slots = (0..n_envs)
             .map(|_| Slot {
-                env: E::new(),
+                env: make(),
+                fresh: vec![0.0; fw],
+                clamped: Vec::with_capacity(spec.act_dim),
                 rng: EnvRng::seed_from_u64(0),
                 steps: 0,
                 perf_sum: 0.0,
@@ -147,7 +183,7 @@ impl<E: Env> VecTask<E> {
         });
         let obs = vec![0.0; n_envs * spec.obs_width()];
         let mut t = VecTask {
-            agg: E::tps_agg(),
+            agg,
             spec,
             slots,
             obs,
@@ -180,7 +216,8 @@ impl<E: Env> Task for VecTask<E> {
             slot.rng = EnvRng::seed_from_u64(seed);
             slot.rng.set_stream(i as u64);
             slot.reset();
-            slot.env.observe(obs);
+            slot.env.observe(&mut slot.fresh);
+            obs.copy_from_slice(&slot.fresh[..ow]);
         }
         self.tracker = TpsTracker::new(100);
         self.blowups = 0;

@@ -22,7 +22,8 @@ pub struct Sets {
     soft_bodies: SoftBodySet,
     islands: IslandManager,
     broad_phase: BroadPhaseBvh,
-    narrow_phase: NarrowPhase,
+    /// Contacts found by the last step.
+    pub narrow_phase: NarrowPhase,
 }
 
 impl Default for Sets {
@@ -83,6 +84,11 @@ impl World {
 
     /// Advances one physics step of `params.dt`.
     pub fn step(&mut self) {
+        self.step_with(&());
+    }
+
+    /// Advances one physics step with contact-pair filtering by `hooks`.
+    pub fn step_with(&mut self, hooks: &dyn PhysicsHooks) {
         let s = &mut self.sets;
         self.pipeline.step(
             self.gravity,
@@ -96,7 +102,7 @@ impl World {
             &mut s.multibody_joints,
             &mut s.soft_bodies,
             &mut self.ccd,
-            &(),
+            hooks,
             &(),
         );
     }

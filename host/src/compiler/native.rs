@@ -131,11 +131,16 @@ pub mod human {
         "../../../guests/human/quadcopter.rs"
     );
 
+    human!(ant, "ant", "../../../guests/human/ant.rs");
+    human!(humanoid, "humanoid", "../../../guests/human/humanoid.rs");
+
     /// (task, source) of every human reward.
     pub const SOURCES: &[(&str, &str)] = &[
         (cart_pole::TASK, cart_pole::SOURCE),
         (ball_balance::TASK, ball_balance::SOURCE),
         (quadcopter::TASK, quadcopter::SOURCE),
+        (ant::TASK, ant::SOURCE),
+        (humanoid::TASK, humanoid::SOURCE),
     ];
 
     /// The source of a task's human reward.
@@ -162,6 +167,8 @@ pub mod human {
             "cart-pole" => Box::new(NativeReward::new(cart_pole::compute_reward, &units)),
             "ball-balance" => Box::new(NativeReward::new(ball_balance::compute_reward, &units)),
             "quadcopter" => Box::new(NativeReward::new(quadcopter::compute_reward, &units)),
+            "ant" => Box::new(NativeReward::new(ant::compute_reward, &units)),
+            "humanoid" => Box::new(NativeReward::new(humanoid::compute_reward, &units)),
             _ => return Err(NativeError::NoHumanReward(task.to_string())),
         })
     }

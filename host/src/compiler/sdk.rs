@@ -54,6 +54,14 @@ pub const SDK_FILES: &[(&str, &str)] = &[
         "guests/sdk/src/obs/quadcopter.rs",
         include_str!("../../../guests/sdk/src/obs/quadcopter.rs"),
     ),
+    (
+        "guests/sdk/src/obs/ant.rs",
+        include_str!("../../../guests/sdk/src/obs/ant.rs"),
+    ),
+    (
+        "guests/sdk/src/obs/humanoid.rs",
+        include_str!("../../../guests/sdk/src/obs/humanoid.rs"),
+    ),
     ("wit/reward.wit", include_str!("../../../wit/reward.wit")),
 ];
 

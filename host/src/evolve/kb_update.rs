@@ -7,9 +7,10 @@ use super::{CandidateResult, EvolveConfig};
 use crate::core::kb::{Finding, KnowledgeBase, Origin};
 
 /// Updates `kb` with iteration `i`'s results; `shown` are the hashes of the records its prompt
-/// showed.
+/// showed; units are filed under `task`, the task's name (not the path of its task file).
 pub(super) fn update_kb(
     cfg: &EvolveConfig,
+    task: &str,
     kb: &mut KnowledgeBase,
     i: u32,
     shown: &[String],
@@ -23,7 +24,7 @@ pub(super) fn update_kb(
         for u in r.units.iter().filter(|u| !u.snippet.is_empty()) {
             kb.upsert(&Finding {
                 name: &u.name,
-                task: &cfg.task,
+                task,
                 snippet: &u.snippet,
                 expr: &u.expr,
                 score: &u.score,

@@ -75,7 +75,7 @@ impl Run {
                 dir.display()
             )));
         }
-        sdkre_tasks::entry(&config.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        sdkre_tasks::resolve(&config.task).map_err(|e| EvolveError::Config(e.to_string()))?;
         config.train.task = config.task.clone();
         config
             .train
@@ -140,9 +140,9 @@ impl Run {
         sandbox: &Sandbox,
     ) -> Result<Summary, EvolveError> {
         let cfg = &self.config;
-        let spec = (sdkre_tasks::entry(&cfg.task)
+        let spec = sdkre_tasks::resolve(&cfg.task)
             .map_err(|e| EvolveError::Config(e.to_string()))?
-            .spec)();
+            .spec;
         let target = Target::of(&spec);
         let mut kb = self.initial_kb()?;
         let mut records: Vec<IterationRecord> = Vec::new();
@@ -204,7 +204,7 @@ impl Run {
             }
 
             let t = Instant::now();
-            kb_update::update_kb(cfg, &mut kb, i, &prompt.used, &results);
+            kb_update::update_kb(cfg, &spec.name, &mut kb, i, &prompt.used, &results);
             kb.save(&idir.join("kb.json"))
                 .map_err(|e| EvolveError::Io(e.to_string()))?;
             it_times.kb += t.elapsed().as_secs_f64();

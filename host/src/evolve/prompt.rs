@@ -96,7 +96,7 @@ impl Run {
                 })
             }
             _ => {
-                let top = kb.top_k_distinct(Some(&cfg.task), cfg.k_unit);
+                let top = kb.top_k_distinct(Some(&spec.name), cfg.k_unit);
                 let mut units: Vec<UnitRef> = top
                     .iter()
                     .map(|r| UnitRef {

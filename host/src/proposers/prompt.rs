@@ -190,7 +190,7 @@ mod tests {
     use super::*;
 
     fn spec() -> TaskSpec {
-        (sdkre_tasks::entry("cart-pole").unwrap().spec)()
+        sdkre_tasks::resolve("cart-pole").unwrap().spec
     }
 
     #[test]

@@ -90,6 +90,8 @@ pub fn read_manifest(path: &Path) -> Result<(Manifest, Vec<u8>), UnitError> {
 }
 
 /// Opens a shared unit for a task: manifest, hashes, and component info all checked.
+///
+/// `task` is a task name or the path of a task file; the unit must be for that task's layout.
 pub fn open_unit(
     path: &Path,
     task: &str,
@@ -108,8 +110,9 @@ pub fn open_unit(
             ),
         ));
     }
-    let layout = spec_of(task)?.layout();
-    plugin.check_layout(task, &layout.hash, layout.row_width)?;
+    let spec = spec_of(task)?;
+    let layout = spec.layout();
+    plugin.check_layout(&spec.name, &layout.hash, layout.row_width)?;
     Ok((plugin, m))
 }
 

@@ -58,7 +58,7 @@ fn refuse(path: &Path, why: impl std::fmt::Display) -> UnitError {
 }
 
 pub(crate) fn spec_of(task: &str) -> Result<sdkre_tasks::TaskSpec, UnitError> {
-    sdkre_tasks::entry(task)
-        .map(|e| (e.spec)())
+    sdkre_tasks::resolve(task)
+        .map(|e| e.spec)
         .map_err(|e| UnitError::Io(e.to_string()))
 }

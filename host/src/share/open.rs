@@ -74,9 +74,9 @@ pub fn open_reward(
     compiler: impl FnOnce() -> Result<Compiler, CompileError>,
     limits: SandboxLimits,
 ) -> Result<Opened, OpenError> {
-    let spec = (sdkre_tasks::entry(task)
+    let spec = sdkre_tasks::resolve(task)
         .map_err(|e| OpenError::Input(e.to_string()))?
-        .spec)();
+        .spec;
     if native {
         if what != "human" {
             return Err(OpenError::Input("--native runs only the built-in human rewards (`--reward human`); candidates always run sandboxed".into()));
@@ -97,7 +97,8 @@ pub fn open_reward(
                 super::UnitError::Reward(r) => OpenError::Reward(r),
                 super::UnitError::Io(m) => OpenError::Input(m),
             })?;
-        if c.task() != task {
+        let composed_for = sdkre_tasks::resolve(c.task()).map(|d| d.spec.name);
+        if composed_for.as_ref().ok() != Some(&spec.name) {
             return Err(OpenError::Reward(RewardError::Load {
                 message: format!(
                     "{what} composes units for task `{}`, not `{task}`",
@@ -128,6 +129,6 @@ pub fn open_reward(
     };
     let plugin = sandbox.load(&wasm, limits)?;
     let layout = spec.layout();
-    plugin.check_layout(task, &layout.hash, layout.row_width)?;
+    plugin.check_layout(&spec.name, &layout.hash, layout.row_width)?;
     Ok(Opened::Plugin(plugin))
 }

@@ -58,6 +58,10 @@ pub struct IterationLog {
     pub fps: f64,
     /// Episodes finished in this iteration.
     pub episodes: u64,
+    /// Environments reset because their physics blew up, so far in the run (since the last
+    /// resume).
+    #[serde(default)]
+    pub blowups: u64,
     /// Policy standard deviation (mean over action dims).
     pub action_std: f64,
     /// Time split.
@@ -132,6 +136,61 @@ impl RunFiles {
         .map_err(|e| Self::io(e, &path))?;
         let log = self.dir.join("log.jsonl");
         std::fs::File::create(&log).map_err(|e| Self::io(e, &log))
+    }
+
+    /// Reopens the log of a run resumed after `iteration`: rows past it (written after the
+    /// checkpoint) are dropped, the rest are returned and the file is opened to append.
+    pub(super) fn reopen(
+        &self,
+        iteration: u64,
+    ) -> Result<(std::fs::File, Vec<IterationLog>), TrainError> {
+        let log = self.dir.join("log.jsonl");
+        let text = std::fs::read_to_string(&log).map_err(|e| Self::io(e, &log))?;
+        let mut kept = Vec::new();
+        let mut out = String::new();
+        for line in text.lines() {
+            // A torn last line (a crash mid-write) is dropped with the rows past the checkpoint.
+            let Ok(row) = serde_json::from_str::<IterationLog>(line) else {
+                break;
+            };
+            if row.iteration > iteration {
+                break;
+            }
+            out.push_str(line);
+            out.push('\n');
+            kept.push(row);
+        }
+        if kept.len() as u64 != iteration {
+            return Err(Self::io(
+                format!(
+                    "holds {} readable rows before the checkpoint at iteration {iteration}",
+                    kept.len()
+                ),
+                &log,
+            ));
+        }
+        crate::util::atomic::write(&log, out.as_bytes()).map_err(|e| Self::io(e, &log))?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&log)
+            .map_err(|e| Self::io(e, &log))?;
+        Ok((file, kept))
+    }
+
+    /// Writes the resume state, then the policy (each atomically).
+    pub(super) fn checkpoint_state(
+        &self,
+        state: &super::resume::TrainState,
+    ) -> Result<(), TrainError> {
+        let path = self.dir.join("state.json");
+        crate::util::atomic::write(
+            &path,
+            serde_json::to_string(state)
+                .expect("state serialises")
+                .as_bytes(),
+        )
+        .map_err(|e| Self::io(e, &path))?;
+        self.checkpoint(&state.policy)
     }
 
     pub(super) fn checkpoint(&self, policy: &Policy) -> Result<(), TrainError> {

@@ -18,6 +18,7 @@ mod log;
 pub mod nn;
 pub mod norm;
 mod policy;
+pub mod resume;
 mod rollout;
 mod update;
 
@@ -37,6 +38,7 @@ use update::Optimiser;
 pub use config::{PpoConfig, TrainConfig};
 pub use log::{IterationLog, Losses, RunFiles, Timing, TrainReport};
 pub use policy::{POLICY_FORMAT, PlayReport, Policy, play};
+pub use resume::Resumed;
 
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -93,6 +95,34 @@ pub fn train(
     files: Option<&RunFiles>,
     observe: &mut dyn FnMut(&IterationLog),
 ) -> Result<TrainReport, TrainError> {
+    run(cfg, reward, reward_name, files, observe, None)
+}
+
+/// Continues the run `resumed` (read from `files.dir` by [`resume::open`]) from its last
+/// checkpoint to the end of its budget. The log keeps its rows up to the checkpoint and goes on
+/// from there; the report covers the whole run.
+pub fn resume(
+    resumed: Resumed,
+    reward: &mut dyn RewardFn,
+    files: &RunFiles,
+    observe: &mut dyn FnMut(&IterationLog),
+) -> Result<TrainReport, TrainError> {
+    let Resumed {
+        config,
+        reward: name,
+        state,
+    } = resumed;
+    run(&config, reward, &name, Some(files), observe, Some(state))
+}
+
+fn run(
+    cfg: &TrainConfig,
+    reward: &mut dyn RewardFn,
+    reward_name: &str,
+    files: Option<&RunFiles>,
+    observe: &mut dyn FnMut(&IterationLog),
+    resumed: Option<resume::TrainState>,
+) -> Result<TrainReport, TrainError> {
     cfg.check()?;
     let started = Instant::now();
     let mut task: Box<dyn Task> = sdkre_tasks::make(&cfg.task, cfg.envs, cfg.threads)?;
@@ -114,17 +144,53 @@ pub fn train(
     let mut collector = Collector::new(e, od, ad, spec.row_width());
     let mut ro = Rollout::new(n, od, ad);
     let (mut adv, mut returns) = (vec![0.0f32; n], vec![0.0f32; n]);
-    let mut log_file = match files {
-        Some(f) => Some(f.start(cfg, reward_name)?),
-        None => None,
-    };
-    task.reset(cfg.seed);
     let units = reward.units().to_vec();
     let mut report_log = Vec::new();
     let iterations = cfg.iterations();
-    let mut env_steps = 0u64;
+    let mut log_file = None;
+    let done = match resumed {
+        None => {
+            if let Some(f) = files {
+                log_file = Some(f.start(cfg, reward_name)?);
+            }
+            task.reset(cfg.seed);
+            0
+        }
+        Some(s) => {
+            let shapes = |a: &Mlp, b: &Mlp| a.input() == b.input() && a.len() == b.len();
+            if !shapes(&s.policy.actor, &policy.actor) || !shapes(&s.policy.critic, &policy.critic)
+            {
+                return Err(TrainError::Config(
+                    "the checkpoint's networks do not match the run's config".into(),
+                ));
+            }
+            let f = files.expect("a resumed run has its directory");
+            let (file, kept) = f.reopen(s.policy.iteration)?;
+            if let Some(row) = kept.last()
+                && !row.units.keys().eq(sorted(&units).iter())
+            {
+                return Err(TrainError::Config(format!(
+                    "the reward's units ({}) are not the run's ({})",
+                    units.join(", "),
+                    row.units.keys().cloned().collect::<Vec<_>>().join(", ")
+                )));
+            }
+            log_file = Some(file);
+            report_log = kept;
+            optimiser.adam_actor = s.adam_actor;
+            optimiser.adam_critic = s.adam_critic;
+            collector.running_return = s.running_return;
+            collector.ret_norm = s.ret_norm;
+            rng = s.rng.restore()?;
+            policy = s.policy;
+            // Fresh episodes, on seeds no earlier start of the run used.
+            task.reset(cfg.seed ^ policy.iteration.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            policy.iteration
+        }
+    };
+    let mut env_steps = policy.env_steps;
 
-    for iteration in 1..=iterations {
+    for iteration in done + 1..=iterations {
         let it_start = Instant::now();
         let stats = collector.collect(
             task.as_mut(),
@@ -179,6 +245,7 @@ pub fn train(
             explained_variance: update::explained_variance(&returns, &ro.values),
             fps: samples / it_start.elapsed().as_secs_f64().max(1e-9),
             episodes: stats.episodes,
+            blowups: task.stats().blowups,
             action_std: policy.log_std.iter().map(|l| l.exp() as f64).sum::<f64>() / ad as f64,
             time,
         };
@@ -190,7 +257,15 @@ pub fn train(
                 .and_then(|_| file.flush())
                 .map_err(|e| RunFiles::io(e, &f.dir.join("log.jsonl")))?;
             if iteration % cfg.checkpoint_every.max(1) as u64 == 0 || iteration == iterations {
-                f.checkpoint(&policy)?;
+                f.checkpoint_state(&resume::TrainState {
+                    format: resume::STATE_FORMAT.into(),
+                    policy: policy.clone(),
+                    adam_actor: optimiser.adam_actor.clone(),
+                    adam_critic: optimiser.adam_critic.clone(),
+                    running_return: collector.running_return.clone(),
+                    ret_norm: collector.ret_norm.clone(),
+                    rng: resume::RngState::of(&rng),
+                })?;
             }
         }
         observe(&row);
@@ -201,6 +276,12 @@ pub fn train(
         policy,
         wall: started.elapsed().as_secs_f64(),
     })
+}
+
+fn sorted(names: &[String]) -> Vec<String> {
+    let mut v = names.to_vec();
+    v.sort();
+    v
 }
 
 impl Policy {
@@ -333,5 +414,95 @@ mod tests {
         );
         let p = play(&rep.policy, 4, 9).unwrap();
         assert!(p.tps > 2.0 * first, "play TPS {}", p.tps);
+    }
+
+    #[test]
+    fn a_run_stopped_mid_way_resumes_from_its_checkpoint_with_the_optimiser_state() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = RunFiles {
+            dir: dir.path().to_path_buf(),
+        };
+        let cfg = TrainConfig {
+            steps: 6 * 256,
+            checkpoint_every: 2,
+            ..small()
+        };
+        // 16 calls per iteration: call 70 is in iteration 5, after the checkpoint of iteration 4.
+        let mut r = FailsLater {
+            inner: crate::compiler::native::human::native("cart-pole").unwrap(),
+            calls: 0,
+            fail_at: 70,
+            error: RewardError::Stack,
+        };
+        train(&cfg, &mut r, "human", Some(&files), &mut |_| {}).unwrap_err();
+        let before = std::fs::read_to_string(dir.path().join("log.jsonl")).unwrap();
+        assert_eq!(before.lines().count(), 4);
+        // A torn row, as a crash mid-write leaves it.
+        std::fs::write(
+            dir.path().join("log.jsonl"),
+            format!("{before}{{\"iteration\": 5, \"env_st"),
+        )
+        .unwrap();
+        let checkpoint: Policy =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("policy.json")).unwrap())
+                .unwrap();
+        assert_eq!(checkpoint.iteration, 4);
+
+        let resumed = resume::open(dir.path()).unwrap();
+        assert_eq!((resumed.iteration(), resumed.env_steps()), (4, 1024));
+        assert_eq!(resumed.reward, "human");
+        assert_eq!(resumed.config, cfg);
+        assert_eq!(
+            resumed.state.policy, checkpoint,
+            "state.json holds the same policy"
+        );
+        let adam_t =
+            |s: &resume::TrainState| serde_json::to_value(&s.adam_actor).unwrap()["t"].clone();
+        // 4 iterations x 10 epochs x 2 minibatches of Adam steps so far.
+        assert_eq!(adam_t(&resumed.state), 80);
+        let mut native = crate::compiler::native::human::native("cart-pole").unwrap();
+        let mut rows = Vec::new();
+        let rep = resume(resumed, native.as_mut(), &files, &mut |row| {
+            rows.push(row.iteration)
+        })
+        .unwrap();
+        assert_eq!(
+            rows,
+            vec![5, 6],
+            "only the iterations after the checkpoint are run"
+        );
+        assert_eq!(rep.log.len(), 6, "the report covers the whole run");
+        let after = std::fs::read_to_string(dir.path().join("log.jsonl")).unwrap();
+        assert!(
+            after.starts_with(&before),
+            "the rows before the checkpoint are kept as they were"
+        );
+        let its: Vec<u64> = crate::core::score::parse_log(&after)
+            .unwrap()
+            .iter()
+            .map(|r| r.iteration)
+            .collect();
+        assert_eq!(its, vec![1, 2, 3, 4, 5, 6]);
+        let end = resume::open(dir.path()).unwrap();
+        assert_eq!(end.iteration(), 6);
+        assert_eq!(
+            adam_t(&end.state),
+            120,
+            "Adam went on counting from the checkpoint"
+        );
+    }
+
+    #[test]
+    fn resuming_needs_a_run_with_a_checkpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = resume::open(dir.path()).err().unwrap();
+        assert!(e.to_string().contains("no training run"), "{e}");
+        std::fs::write(
+            dir.path().join("config.json"),
+            r#"{"task": "cart-pole", "reward": "human"}"#,
+        )
+        .unwrap();
+        let e = resume::open(dir.path()).err().unwrap();
+        assert!(e.to_string().contains("no checkpoint"), "{e}");
     }
 }

@@ -99,8 +99,11 @@ pub struct PlayReport {
     pub task: String,
     /// TPS of each finished episode.
     pub episodes: Vec<f64>,
-    /// Their mean.
+    /// Their mean (NaN when none finished).
     pub tps: f64,
+    /// Episodes cut short by a physics blow-up, which do not count.
+    #[serde(default)]
+    pub blown_up: usize,
 }
 
 /// Runs `episodes` episodes of the policy's task with deterministic (mean) actions, one env per
@@ -132,10 +135,13 @@ pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, T
             break;
         }
     }
-    let eps: Vec<f64> = done.into_iter().map(|d| d.unwrap_or(f64::NAN)).collect();
+    // An env whose physics blew up was reset and its episode dropped; it may not have
+    // finished another within the steps run.
+    let eps: Vec<f64> = done.iter().flatten().copied().collect();
     let tps = eps.iter().sum::<f64>() / eps.len() as f64;
     Ok(PlayReport {
         task: policy.task.clone(),
+        blown_up: episodes - eps.len(),
         episodes: eps,
         tps,
     })

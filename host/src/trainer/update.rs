@@ -119,8 +119,8 @@ pub(super) fn minibatch_loss(
 
 /// The optimiser and the update's scratch buffers, kept across iterations.
 pub(super) struct Optimiser {
-    adam_actor: Adam,
-    adam_critic: Adam,
+    pub(super) adam_actor: Adam,
+    pub(super) adam_critic: Adam,
     grad_actor: Vec<f32>,
     grad_critic: Vec<f32>,
     scratch: Scratch,

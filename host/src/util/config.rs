@@ -58,6 +58,47 @@ pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
     parse(&text, path)
 }
 
+/// Reads the config file at `path` as a table of whatever keys it sets (TOML, or JSON for a
+/// `.json` path), for [`layered`].
+pub fn load_table(path: &Path) -> Result<toml::Table, ConfigError> {
+    load::<toml::Table>(path)
+}
+
+/// Merges `layer` into `base` key by key: tables merge recursively, any other value replaces.
+pub fn merge(base: &mut toml::Table, layer: &toml::Table) {
+    for (k, v) in layer {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(l)) => merge(b, l),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// `T`'s defaults overlaid with each `(source, table)` layer in order, later layers winning key
+/// by key. Each layer is checked against `T` on its own, so an unknown key or a wrong type is
+/// reported with the layer's source.
+pub fn layered<T>(layers: &[(String, toml::Table)]) -> Result<T, ConfigError>
+where
+    T: serde::Serialize + DeserializeOwned + Default,
+{
+    let mut all = toml::Table::try_from(T::default()).expect("defaults serialise to a table");
+    let check = |source: &str, t: toml::Table| {
+        T::deserialize(toml::Value::Table(t)).map_err(|e| ConfigError::Invalid {
+            path: source.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })
+    };
+    for (source, layer) in layers {
+        let mut alone = toml::Table::try_from(T::default()).expect("defaults serialise");
+        merge(&mut alone, layer);
+        check(source, alone)?;
+        merge(&mut all, layer);
+    }
+    check("the merged settings", all)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,5 +125,44 @@ mod tests {
         assert!(e.to_string().contains("unknown field `b`"), "{e}");
         let e = load::<C>(Path::new("/nonexistent/run.toml")).unwrap_err();
         assert_eq!(e.category(), "input");
+    }
+
+    #[derive(Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Outer {
+        a: u32,
+        b: u32,
+        inner: Inner,
+    }
+
+    #[derive(Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Inner {
+        x: u32,
+        y: u32,
+    }
+
+    #[test]
+    fn layers_merge_key_by_key_and_a_bad_layer_is_named() {
+        let t = |s: &str| toml::from_str::<toml::Table>(s).unwrap();
+        let layers = vec![
+            ("task".to_string(), t("a = 1\nb = 2\n[inner]\nx = 3\ny = 4")),
+            ("user".to_string(), t("b = 5\n[inner]\ny = 6")),
+        ];
+        let o: Outer = layered(&layers).unwrap();
+        assert_eq!(
+            o,
+            Outer {
+                a: 1,
+                b: 5,
+                inner: Inner { x: 3, y: 6 }
+            }
+        );
+        let bad = vec![
+            ("task".to_string(), t("a = 1")),
+            ("my.toml".to_string(), t("[inner]\nz = 1")),
+        ];
+        let e = layered::<Outer>(&bad).unwrap_err().to_string();
+        assert!(e.starts_with("my.toml: ") && e.contains("`z`"), "{e}");
     }
 }

@@ -5,8 +5,12 @@
 
 // Generated files: formatted by their generator, not by rustfmt.
 #[rustfmt::skip]
+pub mod ant;
+#[rustfmt::skip]
 pub mod ball_balance;
 #[rustfmt::skip]
 pub mod cart_pole;
+#[rustfmt::skip]
+pub mod humanoid;
 #[rustfmt::skip]
 pub mod quadcopter;

@@ -39,10 +39,65 @@ impl Failure {
 
 pub type Outcome = Result<(), Failure>;
 
+/// The task named `task` (a built-in name or a task file): an unknown name is a usage error,
+/// a task file that cannot be used is a `task` error.
+pub fn task_def(task: &str) -> Result<sdkre_tasks::TaskDef, Failure> {
+    sdkre_tasks::resolve(task).map_err(task_failure)
+}
+
+pub fn task_failure(e: sdkre_tasks::TaskError) -> Failure {
+    match e {
+        sdkre_tasks::TaskError::File(f) => Failure::work("task", f),
+        e => Failure::usage(e),
+    }
+}
+
+/// How a task is written into configs and logs: a task file by its absolute path (so runs
+/// resume, and policies play, from any directory), a built-in task by its name.
+pub fn canonical_task(task: &str) -> String {
+    if task.ends_with(".toml") {
+        std::fs::canonicalize(task)
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|_| task.to_string())
+    } else {
+        task.to_string()
+    }
+}
+
+/// A config of type `T` for `task`: `T`'s defaults, then the task file's `[train]` table
+/// (under `train_key` when `T` nests the training settings), then the user's settings file,
+/// later ones winning key by key. The user's file is checked on its own first, so its errors
+/// name its line.
+pub fn layered_config<T>(
+    task: &sdkre_tasks::TaskDef,
+    train_key: Option<&str>,
+    user: Option<&Path>,
+) -> Result<T, Failure>
+where
+    T: serde::Serialize + serde::de::DeserializeOwned + Default,
+{
+    use sdkre::util::config;
+    let fail = |e: config::ConfigError| Failure::work(e.category(), e);
+    let mut layers = Vec::new();
+    if let Some(t) = &task.train {
+        let t = match train_key {
+            Some(k) => toml::Table::from_iter([(k.to_string(), toml::Value::Table(t.clone()))]),
+            None => t.clone(),
+        };
+        layers.push((format!("the [train] table of task `{}`", task.spec.name), t));
+    }
+    if let Some(p) = user {
+        config::load::<T>(p).map_err(fail)?;
+        layers.push((
+            p.display().to_string(),
+            config::load_table(p).map_err(fail)?,
+        ));
+    }
+    config::layered(&layers).map_err(fail)
+}
+
 pub fn spec_of(task: &str) -> Result<sdkre_tasks::TaskSpec, Failure> {
-    sdkre_tasks::entry(task)
-        .map(|e| (e.spec)())
-        .map_err(Failure::usage)
+    task_def(task).map(|d| d.spec)
 }
 
 pub fn print_json(v: &serde_json::Value) {

@@ -44,7 +44,7 @@ fn compose(task: &str, units: &[String], out: Option<&Path>) -> Outcome {
         parts.push(sdkre::share::ComposedUnit { path, weight });
     }
     let c = sdkre::share::Composition {
-        task: task.to_string(),
+        task: super::common::canonical_task(task),
         unit: parts,
     };
     let sandbox = Sandbox::new().map_err(|e| Failure::work(e.category(), e))?;

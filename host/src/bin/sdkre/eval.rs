@@ -51,8 +51,8 @@ pub fn run(a: EvalArgs) -> Outcome {
     let (opened, _sandbox) = open_reward(&a.reward, &a.task, a.native, limits)?;
     let units = opened.units();
     let mut reward = opened.into_fn();
-    let mut roll =
-        sdkre_tasks::RandomRollout::new(&a.task, a.envs, a.seed).map_err(Failure::usage)?;
+    let mut roll = sdkre_tasks::RandomRollout::new(&a.task, a.envs, a.seed)
+        .map_err(super::common::task_failure)?;
     let mut out = RewardOutput::default();
     let mut stats: Vec<(f64, f64, f64)> =
         vec![(0.0, f64::INFINITY, f64::NEG_INFINITY); units.len() + 1];

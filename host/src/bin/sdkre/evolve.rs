@@ -78,14 +78,20 @@ pub struct EvolveArgs {
 }
 
 fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
-    let mut c: EvolveConfig = match &a.config {
-        Some(p) => sdkre::util::config::load(p).map_err(|e| Failure::work(e.category(), e))?,
-        None => EvolveConfig::default(),
+    // The task first: its task file's [train] table is a layer of the config.
+    let task = match (&a.task, &a.config) {
+        (Some(t), _) => t.clone(),
+        (None, Some(p)) => {
+            sdkre::util::config::load::<EvolveConfig>(p)
+                .map_err(|e| Failure::work(e.category(), e))?
+                .task
+        }
+        (None, None) => EvolveConfig::default().task,
     };
-    if let Some(t) = &a.task {
-        c.task = t.clone();
-    }
-    sdkre_tasks::entry(&c.task).map_err(Failure::usage)?;
+    let def = super::common::task_def(&task)?;
+    let mut c: EvolveConfig =
+        super::common::layered_config(&def, Some("train"), a.config.as_deref())?;
+    c.task = super::common::canonical_task(&task);
     macro_rules! set {
         ($field:expr, $v:expr) => {
             if let Some(v) = $v.clone() {

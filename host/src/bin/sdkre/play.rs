@@ -43,6 +43,12 @@ fn play(dir: &Path, episodes: usize, seed: u64, json: bool) -> Outcome {
             report.episodes.len(),
             policy.env_steps
         );
+        if report.blown_up > 0 {
+            println!(
+                "{} episode(s) ended in a physics blow-up (a body past the task's max_body_speed) and do not count",
+                report.blown_up
+            );
+        }
     }
     let _ = std::io::stdout().flush();
     Ok(())

@@ -15,7 +15,7 @@ pub enum TaskCmd {
     },
     /// One task: its description, actions, and the `Obs` view reward code sees.
     Show {
-        /// Task identifier.
+        /// Task name, or the path of a task file (`.toml`).
         task: String,
         /// Only the `Obs` view (Rust).
         #[arg(long)]
@@ -36,26 +36,30 @@ pub enum TaskCmd {
 pub fn run(t: TaskCmd) -> Outcome {
     match t {
         TaskCmd::List { json } => {
+            let tasks = sdkre_tasks::built_ins();
             if json {
-                let list: Vec<_> = sdkre_tasks::TASKS
+                let list: Vec<_> = tasks
                     .iter()
-                    .map(|e| {
-                        let s = (e.spec)();
-                        json!({"name": s.name, "description": s.description, "obs_width": s.obs_width(), "act_dim": s.act_dim, "row_width": s.row_width()})
+                    .map(|d| {
+                        let s = &d.spec;
+                        json!({"name": s.name, "description": s.description, "obs_width": s.obs_width(), "act_dim": s.act_dim, "row_width": s.row_width(), "source": d.source})
                     })
                     .collect();
                 print_json(&json!(list));
             } else {
-                for e in sdkre_tasks::TASKS {
-                    let s = (e.spec)();
+                for d in &tasks {
+                    let s = &d.spec;
                     println!(
-                        "{:<14} obs {:>2}  act {:>2}  {}",
+                        "{:<14} obs {:>3}  act {:>2}  {}",
                         s.name,
                         s.obs_width(),
                         s.act_dim,
                         s.description
                     );
                 }
+                println!(
+                    "\n(or --task path/to/task.toml: a robot of your own, see tasks/models/ant.toml)"
+                );
             }
             Ok(())
         }

@@ -5,19 +5,25 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use super::common::{Failure, Outcome, open_reward, print_json, spec_of, train_bar};
+use super::common::{
+    Failure, Outcome, canonical_task, layered_config, open_reward, print_json, task_def, train_bar,
+};
 use sdkre::sandbox::SandboxLimits;
 use sdkre::trainer::{self, RunFiles, TrainConfig};
 
 /// Arguments of `sdkre train`.
 #[derive(Args)]
 pub struct TrainArgs {
-    /// Task.
-    #[arg(long)]
-    task: String,
-    /// A component (.wasm), a reward source (.rs), or `human`.
-    #[arg(long)]
-    reward: String,
+    /// Task: a name from `sdkre task list`, or the path of a task file (`.toml`).
+    #[arg(long, required_unless_present = "resume")]
+    task: Option<String>,
+    /// A component (.wasm), a reward source (.rs), a composition (.toml), or `human`.
+    #[arg(long, required_unless_present = "resume")]
+    reward: Option<String>,
+    /// Continue the run in this directory from its last checkpoint (its settings and reward are
+    /// taken from its config.json; `--steps` sets a new total budget).
+    #[arg(long, conflicts_with_all = ["task", "envs", "seed", "threads", "config", "force"])]
+    resume: Option<PathBuf>,
     /// Env-steps.
     #[arg(long)]
     steps: Option<u64>,
@@ -47,14 +53,32 @@ pub struct TrainArgs {
     json: bool,
 }
 
+/// How a reward is written into a run's config.json: a file by its absolute path (so the run
+/// resumes from any directory), `human` as it is; ` (native)` marks a native build.
+fn reward_name(reward: &str, native: bool) -> String {
+    let named = match std::fs::canonicalize(reward) {
+        Ok(p) if reward != "human" => p.display().to_string(),
+        _ => reward.to_string(),
+    };
+    if native {
+        format!("{named} (native)")
+    } else {
+        named
+    }
+}
+
 /// Runs `sdkre train`.
 pub fn run(a: TrainArgs) -> Outcome {
-    let mut cfg = match &a.config {
-        Some(p) => sdkre::util::config::load(p).map_err(|e| Failure::work(e.category(), e))?,
-        None => TrainConfig::default(),
-    };
-    spec_of(&a.task)?;
-    cfg.task = a.task.clone();
+    if let Some(dir) = &a.resume {
+        return resume(dir, &a);
+    }
+    let (task, reward) = (
+        a.task.clone().expect("clap requires --task"),
+        a.reward.clone().expect("clap requires --reward"),
+    );
+    let def = task_def(&task)?;
+    let mut cfg: TrainConfig = layered_config(&def, None, a.config.as_deref())?;
+    cfg.task = canonical_task(&task);
     if let Some(v) = a.steps {
         cfg.steps = v;
     }
@@ -74,47 +98,104 @@ pub fn run(a: TrainArgs) -> Outcome {
             a.out.display()
         )));
     }
-    let (opened, _sandbox) = open_reward(&a.reward, &a.task, a.native, SandboxLimits::default())?;
-    let mut reward = opened.into_fn();
-    let bar = train_bar(cfg.iterations(), &a.task);
+    let (opened, _sandbox) = open_reward(&reward, &cfg.task, a.native, SandboxLimits::default())?;
+    let mut reward_fn = opened.into_fn();
+    let bar = train_bar(cfg.iterations(), &def.spec.name);
     let files = RunFiles { dir: a.out.clone() };
-    let reward_name = if a.native {
-        format!("{} (native)", a.reward)
-    } else {
-        a.reward.clone()
-    };
     let result = trainer::train(
         &cfg,
-        reward.as_mut(),
-        &reward_name,
+        reward_fn.as_mut(),
+        &reward_name(&reward, a.native),
         Some(&files),
-        &mut |row| {
-            bar.set_message(format!(
-                "TPS {:.1}  reward {:.3}  {:.0} steps/s",
-                row.tps, row.total_reward, row.fps
-            ));
-            bar.inc(1);
-        },
+        &mut |row| progress(&bar, row),
     );
     bar.finish_and_clear();
+    finish(result, &cfg, &a.out, a.json)
+}
+
+fn progress(bar: &indicatif::ProgressBar, row: &trainer::IterationLog) {
+    bar.set_message(format!(
+        "TPS {:.1}  reward {:.3}  {:.0} steps/s",
+        row.tps, row.total_reward, row.fps
+    ));
+    bar.inc(1);
+}
+
+/// `sdkre train --resume DIR`: the run's own settings and reward, from its last checkpoint.
+fn resume(dir: &std::path::Path, a: &TrainArgs) -> Outcome {
+    let mut r = trainer::resume::open(dir).map_err(|e| Failure::work(e.category(), e))?;
+    if let Some(steps) = a.steps {
+        r.config.steps = steps;
+        r.save_config(dir)
+            .map_err(|e| Failure::work(e.category(), e))?;
+    }
+    if r.iteration() >= r.config.iterations() {
+        return Err(Failure::usage(format!(
+            "{} has done all {} iterations of its budget ({} env-steps); give a larger total with --steps",
+            dir.display(),
+            r.config.iterations(),
+            r.config.steps
+        )));
+    }
+    let stored = r.reward.clone();
+    let (reward, native) = match (&a.reward, stored.strip_suffix(" (native)")) {
+        (Some(given), _) => (given.clone(), a.native),
+        (None, Some(s)) => (s.to_string(), true),
+        (None, None) => (stored.clone(), a.native),
+    };
+    if reward.is_empty() {
+        return Err(Failure::usage(format!(
+            "{}/config.json does not name its reward; pass --reward",
+            dir.display()
+        )));
+    }
+    let cfg = r.config.clone();
+    let (opened, _sandbox) = open_reward(&reward, &cfg.task, native, SandboxLimits::default())?;
+    let mut reward_fn = opened.into_fn();
+    let bar = train_bar(cfg.iterations(), &cfg.task);
+    bar.set_position(r.iteration());
+    eprintln!(
+        "resuming {} at iteration {} of {} ({} env-steps done); episodes start afresh",
+        dir.display(),
+        r.iteration(),
+        cfg.iterations(),
+        r.env_steps()
+    );
+    let files = RunFiles {
+        dir: dir.to_path_buf(),
+    };
+    let result = trainer::resume(r, reward_fn.as_mut(), &files, &mut |row| {
+        progress(&bar, row)
+    });
+    bar.finish_and_clear();
+    finish(result, &cfg, dir, a.json)
+}
+
+fn finish(
+    result: Result<trainer::TrainReport, trainer::TrainError>,
+    cfg: &TrainConfig,
+    out: &std::path::Path,
+    json: bool,
+) -> Outcome {
     let report = result.map_err(|e| {
         Failure::work(
             e.category(),
             format!(
-                "training stopped: {e}\nthe log so far is in {}",
-                a.out.join("log.jsonl").display()
+                "training stopped: {e}\nthe log so far is in {}; continue with `sdkre train --resume {}`",
+                out.join("log.jsonl").display(),
+                out.display()
             ),
         )
     })?;
     let t = report.timing();
     let total = (t.physics + t.reward + t.policy + t.update).max(1e-9);
     let steps = report.log.last().map(|r| r.env_steps).unwrap_or(0);
-    if a.json {
+    if json {
         print_json(&json!({
             "task": cfg.task, "iterations": report.log.len(), "env_steps": steps, "final_tps": report.final_tps(),
             "best_tps": report.best_tps(), "wall_secs": report.wall, "env_steps_per_sec": steps as f64 / report.wall,
             "share": {"physics": t.physics / total, "reward": t.reward / total, "policy": t.policy / total, "update": t.update / total},
-            "out": a.out,
+            "out": out,
         }));
     } else {
         println!(
@@ -135,8 +216,8 @@ pub fn run(a: TrainArgs) -> Outcome {
         );
         println!(
             "log {}, policy {}",
-            a.out.join("log.jsonl").display(),
-            a.out.join("policy.json").display()
+            out.join("log.jsonl").display(),
+            out.join("policy.json").display()
         );
     }
     Ok(())

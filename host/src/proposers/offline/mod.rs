@@ -33,13 +33,23 @@ struct Library {
     unit: Vec<LibraryUnit>,
 }
 
-/// The unit library of a task, when the offline proposer has one.
+/// The unit library of a task, when the offline proposer has one: the built-in Rust tasks' from
+/// `host/offline/`, a task file's from its `[[offline]]` tables (the ant's and the humanoid's
+/// included). `task` is a task name or the path of a task file.
 pub fn library(task: &str) -> Option<Vec<LibraryUnit>> {
     let text = match task {
         "cart-pole" => include_str!("../../../offline/cart-pole.toml"),
         "ball-balance" => include_str!("../../../offline/ball-balance.toml"),
         "quadcopter" => include_str!("../../../offline/quadcopter.toml"),
-        _ => return None,
+        other => {
+            let def = sdkre_tasks::resolve(other).ok()?;
+            let units: Vec<LibraryUnit> = def
+                .offline
+                .into_iter()
+                .map(|(name, body)| LibraryUnit { name, body })
+                .collect();
+            return (!units.is_empty()).then_some(units);
+        }
     };
     Some(
         toml::from_str::<Library>(text)
@@ -53,8 +63,9 @@ pub fn check_task(task: &str) -> Result<(), ProposeError> {
     match library(task) {
         Some(_) => Ok(()),
         None => Err(ProposeError::offline(format!(
-            "the offline proposer has no unit library for task `{task}` (it has one for \
-             cart-pole, ball-balance and quadcopter); use `--proposer llm`"
+            "the offline proposer has no unit library for task `{task}` (every built-in task \
+             has one; a task file gives one in `[[offline]]` tables, see tasks/models/ant.toml); \
+             use `--proposer llm`"
         ))),
     }
 }
