@@ -7,6 +7,7 @@ mod cli;
 mod compiler;
 mod embed;
 mod evolve;
+mod layout;
 mod llm_loop;
 mod llm_replies;
 mod llm_server;

@@ -154,7 +154,14 @@ fn every_hostile_guest_is_stopped_with_its_category_and_the_host_goes_on() {
                 matches!(&got, RewardError::NonFinite { unit, env: 0, .. } if unit == "broken_unit"),
                 "{got:?}"
             ),
-            "fs_import" => assert!(got.to_string().contains("wasi:filesystem"), "{got}"),
+            "fs_import" => {
+                let m = got.to_string();
+                assert!(m.contains("wasi:filesystem"), "{m}");
+                assert!(
+                    m.contains("--stub-wasi"),
+                    "the error names the flag that fixes it: {m}"
+                );
+            }
             "recursion" | "shadow_stack" => {
                 assert!(matches!(got, RewardError::Stack), "{name}: {got:?}")
             }

@@ -98,7 +98,10 @@ fn check_imports(engine: &Engine, component: &Component) -> Result<(), RewardErr
         Ok(())
     } else {
         Err(RewardError::load(format!(
-            "the component imports {} outside the allow-list (only wasi:io and wasi:cli, with nothing granted): {}",
+            "the component imports {} outside the allow-list (only wasi:io and wasi:cli, with nothing granted): {}\n\
+             build it without those imports: componentize-py `componentize ... --stub-wasi`; \
+             componentize-qjs `--stub-wasi --sync`; jco `componentize --disable all`; Rust for \
+             wasm32-wasip2 without clocks, randomness, files or sockets",
             if refused.len() == 1 {
                 "an interface"
             } else {

@@ -127,7 +127,13 @@ pub fn open_reward(
             compiler()?.compile_text(&text, &target)?.wasm
         }
     };
-    let plugin = sandbox.load(&wasm, limits)?;
+    // Any component, sdkre's or another toolchain's, is compiled to machine code once per engine
+    // and reused from the cache (an 18 MB Python component takes seconds to compile).
+    let cwasm = crate::compiler::sdk::default_cache_dir().join("cwasm");
+    let plugin = match std::fs::create_dir_all(&cwasm) {
+        Ok(()) => sandbox.load_cached(&wasm, limits, &cwasm)?,
+        Err(_) => sandbox.load(&wasm, limits)?,
+    };
     let layout = spec.layout();
     plugin.check_layout(&spec.name, &layout.hash, layout.row_width)?;
     Ok(Opened::Plugin(plugin))
