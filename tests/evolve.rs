@@ -490,6 +490,25 @@ fn modes_and_ablations_change_what_the_loop_does() {
     assert!(src.contains("FAIL_ANGLE"), "{src}");
     let s = json(&human.join("summary.json"));
     assert!(s["proposer"].as_str().unwrap().contains("human"));
+    // Runs seeded 2 and 3 share no training seed (with `seed + j` they shared one of two).
+    let seeds = |dir: &Path| -> Vec<u64> {
+        (0..2)
+            .map(|j| {
+                json(&dir.join(format!("iter_01/cand_{j:02}/config.json")))["seed"]
+                    .as_u64()
+                    .unwrap()
+            })
+            .collect()
+    };
+    let two = tiny(d.path(), "human2", &["--mode", "human", "--seed", "2"]);
+    let three = tiny(d.path(), "human3", &["--mode", "human", "--seed", "3"]);
+    let (a, b) = (seeds(&two), seeds(&three));
+    assert!(a[0] != a[1] && b[0] != b[1], "{a:?} {b:?}");
+    assert!(a.iter().all(|s| !b.contains(s)), "{a:?} {b:?}");
+    assert!(
+        !two.join("iter_01/cand_01/state.json").exists(),
+        "candidates keep no optimiser state (a stopped one is trained again)"
+    );
     // No decoupling: the KB holds whole rewards.
     let whole = tiny(d.path(), "whole", &["--no-decouple", "--iterations", "1"]);
     let kb = json(&whole.join("kb.json"));

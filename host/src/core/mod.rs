@@ -6,3 +6,4 @@ pub mod decouple;
 pub mod kb;
 pub mod score;
 pub mod snippet;
+pub mod stats;

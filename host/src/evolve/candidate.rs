@@ -140,7 +140,7 @@ impl Run {
         let outcome = match reply {
             Ok(reply) => {
                 match self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)? {
-                    Ok(ready) => self.train_and_score(&cdir, j, ready, events, &mut res),
+                    Ok(ready) => self.train_and_score(&cdir, i, j, ready, events, &mut res),
                     Err(e) => Err(e),
                 }
             }
@@ -236,9 +236,11 @@ impl Run {
     }
 
     /// Train PPO on the reward, take the fitness from the log, and score the units.
+    #[allow(clippy::too_many_arguments)]
     fn train_and_score(
         &self,
         cdir: &Path,
+        i: u32,
         j: u32,
         mut ready: Ready,
         events: &(dyn Fn(Event<'_>) + Sync),
@@ -249,14 +251,15 @@ impl Run {
         let mut train_cfg = cfg.train.clone();
         train_cfg.task = cfg.task.clone();
         train_cfg.threads = 1;
-        if cfg.mode == Mode::Human {
-            train_cfg.seed = cfg.train.seed + j as u64;
-        }
+        // Every candidate of every run trains on its own seed (see `training_seed`).
+        train_cfg.seed = crate::util::hash::training_seed(cfg.train.seed, i, j);
         events(Event::Training {
             candidate: j,
             iterations: train_cfg.iterations(),
         });
+        // A candidate that stops is trained again on resume: no optimiser state to keep.
         let files = RunFiles {
+            resumable: false,
             dir: cdir.to_path_buf(),
         };
         let trained = crate::trainer::train(

@@ -106,11 +106,15 @@ impl TrainReport {
     }
 }
 
-/// Where a run writes: `config.json`, `log.jsonl`, `policy.json`.
+/// Where a run writes: `config.json`, `log.jsonl`, `policy.json`, and `state.json` when it is
+/// resumable.
 #[derive(Clone, Debug)]
 pub struct RunFiles {
     /// The directory.
     pub dir: PathBuf,
+    /// Write `state.json` with every checkpoint (the optimiser state `sdkre train --resume`
+    /// needs; several MB for the locomotion networks).
+    pub resumable: bool,
 }
 
 impl RunFiles {
@@ -177,11 +181,14 @@ impl RunFiles {
         Ok((file, kept))
     }
 
-    /// Writes the resume state, then the policy (each atomically).
+    /// Writes the resume state (when the run is resumable), then the policy (each atomically).
     pub(super) fn checkpoint_state(
         &self,
         state: &super::resume::TrainState,
     ) -> Result<(), TrainError> {
+        if !self.resumable {
+            return self.checkpoint(&state.policy);
+        }
         let path = self.dir.join("state.json");
         crate::util::atomic::write(
             &path,

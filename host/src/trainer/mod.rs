@@ -357,6 +357,7 @@ mod tests {
     fn a_reward_failing_mid_training_stops_it_with_the_log_so_far() {
         let dir = tempfile::tempdir().unwrap();
         let files = RunFiles {
+            resumable: true,
             dir: dir.path().to_path_buf(),
         };
         // 16 calls per iteration: call 40 is in iteration 3.
@@ -420,6 +421,7 @@ mod tests {
     fn a_run_stopped_mid_way_resumes_from_its_checkpoint_with_the_optimiser_state() {
         let dir = tempfile::tempdir().unwrap();
         let files = RunFiles {
+            resumable: true,
             dir: dir.path().to_path_buf(),
         };
         let cfg = TrainConfig {

@@ -13,9 +13,39 @@ pub fn sha256_hex(parts: &[&[u8]]) -> String {
     hex::encode(h.finalize())
 }
 
+/// The training seed of candidate `candidate` of iteration `iteration` in a run seeded `run`: the
+/// first 8 bytes of a SHA-256 of the three, so no two (run, iteration, candidate) share one (runs
+/// with seeds 2 and 3 never train a candidate alike, as `seed + j` did).
+pub fn training_seed(run: u64, iteration: u32, candidate: u32) -> u64 {
+    let h = sha256_hex(&[
+        b"sdkre-training-seed",
+        &run.to_le_bytes(),
+        &iteration.to_le_bytes(),
+        &candidate.to_le_bytes(),
+    ]);
+    u64::from_str_radix(&h[..16], 16).expect("hex")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn training_seeds_of_different_runs_never_coincide() {
+        let mut seen = std::collections::HashSet::new();
+        for run in 0..20u64 {
+            for i in 1..=5u32 {
+                for j in 0..16u32 {
+                    assert!(seen.insert(training_seed(run, i, j)), "({run}, {i}, {j})");
+                }
+            }
+        }
+        assert_eq!(
+            training_seed(2, 1, 1),
+            training_seed(2, 1, 1),
+            "deterministic"
+        );
+    }
 
     #[test]
     fn parts_are_separated() {

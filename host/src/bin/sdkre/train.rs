@@ -101,7 +101,10 @@ pub fn run(a: TrainArgs) -> Outcome {
     let (opened, _sandbox) = open_reward(&reward, &cfg.task, a.native, SandboxLimits::default())?;
     let mut reward_fn = opened.into_fn();
     let bar = train_bar(cfg.iterations(), &def.spec.name);
-    let files = RunFiles { dir: a.out.clone() };
+    let files = RunFiles {
+        dir: a.out.clone(),
+        resumable: true,
+    };
     let result = trainer::train(
         &cfg,
         reward_fn.as_mut(),
@@ -162,6 +165,7 @@ fn resume(dir: &std::path::Path, a: &TrainArgs) -> Outcome {
         r.env_steps()
     );
     let files = RunFiles {
+        resumable: true,
         dir: dir.to_path_buf(),
     };
     let result = trainer::resume(r, reward_fn.as_mut(), &files, &mut |row| {
