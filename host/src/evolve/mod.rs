@@ -27,6 +27,7 @@
 //! ```
 
 mod candidate;
+pub mod compare;
 mod config;
 mod dir;
 mod kb_update;

@@ -141,7 +141,7 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
     Ok(c)
 }
 
-fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
+pub fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
     Ok(match c.proposer {
         // The human baseline proposes nothing; no endpoint is needed for it.
         _ if c.mode == Mode::Human => Box::new(Offline::new(c.seed)),

@@ -4,6 +4,7 @@
 
 mod build;
 mod common;
+mod compare;
 mod compose;
 mod decouple;
 mod eval;
@@ -54,6 +55,9 @@ enum Command {
     Play(play::PlayArgs),
     /// Run the SD-KRE loop: propose, decouple, compile, train, score, remember, repeat.
     Evolve(evolve::EvolveArgs),
+    /// Compare methods and ablations on a task: every mode x seed an evolve run, each run's best
+    /// reward retrained with fresh seeds, a table with Welch's t-tests against SD-KRE.
+    Compare(compare::CompareArgs),
     /// Compose a reward from unit plugins (`kb export-unit`), usable wherever a reward is.
     Compose(compose::ComposeArgs),
     /// Check the configured language-model endpoint.
@@ -107,6 +111,7 @@ fn run(command: Command) -> Outcome {
         Command::Train(a) => train::run(a),
         Command::Play(a) => play::run(a),
         Command::Evolve(a) => evolve::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Compose(a) => compose::run(a),
         Command::Llm(c) => llm::run(c),
     }

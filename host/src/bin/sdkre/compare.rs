@@ -1,0 +1,257 @@
+//! `sdkre compare`: every mode x seed as an evolve run under one directory, each run's best reward
+//! retrained with fresh seeds, and the table (`table.md`, `table.csv`, `table.json`).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+
+use super::common::{Failure, Outcome, canonical_task, layered_config, open_reward, task_def};
+use sdkre::evolve::compare::{self, CompareConfig, FinalFigure};
+use sdkre::evolve::{EvolveConfig, ProposerKind, Run};
+use sdkre::trainer;
+
+/// Arguments of `sdkre compare`.
+#[derive(Args)]
+pub struct CompareArgs {
+    /// Task.
+    #[arg(long, required_unless_present = "resume")]
+    task: Option<String>,
+    /// Finish the comparison in this directory (finished runs are never redone).
+    #[arg(long, conflicts_with_all = ["task", "config", "modes", "seeds"])]
+    resume: Option<PathBuf>,
+    /// Modes, comma-separated: sdkre, eureka, text2reward, human, no-decouple, no-kb, drop-s1..s4.
+    #[arg(long, default_value = "sdkre,eureka,text2reward,human")]
+    modes: String,
+    /// Runs per mode.
+    #[arg(long, default_value_t = 5)]
+    seeds: u32,
+    /// Fresh trainings of each run's best reward for its final figure.
+    #[arg(long, default_value_t = 3)]
+    retrain: u32,
+    /// Episodes each retrained policy is evaluated on (deterministic actions).
+    #[arg(long, default_value_t = 16)]
+    episodes: usize,
+    /// Iterations N of each run.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// Candidates K per iteration.
+    #[arg(long)]
+    samples: Option<u32>,
+    /// Env-steps of training per candidate (and per retraining).
+    #[arg(long)]
+    train_steps: Option<u64>,
+    /// Environments per training.
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Candidates trained at once.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Who writes candidates.
+    #[arg(long, value_enum)]
+    proposer: Option<ProposerKind>,
+    /// A TOML or JSON EvolveConfig every run starts from (flags override it).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output directory (default: runs/compare-TASK-TIMESTAMP).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn fail(e: impl std::fmt::Display, category: &str) -> Failure {
+    Failure::work(category, e)
+}
+
+fn new_comparison(a: &CompareArgs) -> Result<(PathBuf, CompareConfig), Failure> {
+    let task = a.task.clone().expect("clap requires --task");
+    let def = task_def(&task)?;
+    let mut base: EvolveConfig = layered_config(&def, Some("train"), a.config.as_deref())?;
+    base.task = canonical_task(&task);
+    if let Some(v) = a.iterations {
+        base.iterations = v;
+    }
+    if let Some(v) = a.samples {
+        base.samples = v;
+    }
+    if let Some(v) = a.train_steps {
+        base.train.steps = v;
+    }
+    if let Some(v) = a.envs {
+        base.train.envs = v;
+    }
+    if let Some(v) = a.jobs {
+        base.jobs = v;
+    }
+    if let Some(v) = a.proposer {
+        base.proposer = v;
+    }
+    base.llm = base.llm.from_env();
+    let cfg = CompareConfig {
+        modes: a.modes.split(',').map(|m| m.trim().to_string()).collect(),
+        seeds: a.seeds,
+        retrain: a.retrain,
+        episodes: a.episodes,
+        base,
+    };
+    cfg.check().map_err(Failure::usage)?;
+    let dir = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/compare-{}-{}",
+            def.spec.name,
+            sdkre::core::kb::now()
+        ))
+    });
+    if dir.join("compare.json").exists() {
+        return Err(Failure::usage(format!(
+            "{} already holds a comparison: finish it with `sdkre compare --resume {}`",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(&dir).map_err(|e| fail(format!("{}: {e}", dir.display()), "io"))?;
+    let text = serde_json::to_string_pretty(&cfg).expect("json");
+    sdkre::util::atomic::write(&dir.join("compare.json"), text.as_bytes())
+        .map_err(|e| fail(e, "io"))?;
+    Ok((dir, cfg))
+}
+
+/// Runs `sdkre compare`.
+pub fn run(a: CompareArgs) -> Outcome {
+    let (dir, cfg) = match &a.resume {
+        Some(d) => {
+            let text = std::fs::read_to_string(d.join("compare.json")).map_err(|e| {
+                fail(
+                    format!("{} holds no comparison (compare.json: {e})", d.display()),
+                    "input",
+                )
+            })?;
+            let cfg: CompareConfig = serde_json::from_str(&text)
+                .map_err(|e| fail(format!("{}/compare.json: {e}", d.display()), "input"))?;
+            (d.clone(), cfg)
+        }
+        None => new_comparison(&a)?,
+    };
+    let runs = cfg.runs(&dir).map_err(Failure::usage)?;
+    let task = cfg.base.task.clone();
+    eprintln!(
+        "sdkre compare: {} mode(s) x {} seed(s) on {task}, each best reward retrained {} time(s); in {}",
+        cfg.modes.len(),
+        cfg.seeds,
+        cfg.retrain,
+        dir.display()
+    );
+    let mut figures = Vec::new();
+    for (k, r) in runs.iter().enumerate() {
+        let label = format!("[{}/{}] {} seed {}", k + 1, runs.len(), r.mode, r.seed);
+        let summary = match compare::finished_summary(&r.dir).map_err(|e| fail(&e, e.category()))? {
+            Some(s) => {
+                eprintln!("{label}: search finished before, kept");
+                s
+            }
+            None => search(&label, &r.dir, &r.config)?,
+        };
+        match final_figure(&label, &r.dir, &r.config, &cfg, &summary)? {
+            Some(f) => figures.push((r.mode.clone(), r.seed, f.mean)),
+            None => eprintln!("{label}: no best reward (every candidate failed): no figure"),
+        }
+    }
+    let rows = compare::table(&cfg.modes, &figures);
+    let md = compare::markdown(&task, &rows);
+    let write = |name: &str, text: &str| {
+        sdkre::util::atomic::write(&dir.join(name), text.as_bytes()).map_err(|e| fail(e, "io"))
+    };
+    write("table.md", &md)?;
+    write("table.csv", &compare::csv(&rows))?;
+    write(
+        "table.json",
+        &serde_json::to_string_pretty(&rows).expect("json"),
+    )?;
+    println!("{md}");
+    println!(
+        "tables: {0}/table.md, {0}/table.csv, {0}/table.json",
+        dir.display()
+    );
+    Ok(())
+}
+
+/// One evolve run, created or resumed, to its end.
+fn search(
+    label: &str,
+    dir: &Path,
+    config: &EvolveConfig,
+) -> Result<sdkre::evolve::Summary, Failure> {
+    let run = if dir.join("config.json").exists() {
+        eprintln!("{label}: resuming the search");
+        Run::open(dir)
+    } else {
+        eprintln!("{label}: searching");
+        Run::create(dir, config.clone())
+    }
+    .map_err(|e| fail(&e, e.category()))?;
+    let mut proposer = super::evolve::proposer_for(&run.config)?;
+    let s = run
+        .run(proposer.as_mut(), &|_| {})
+        .map_err(|e| fail(format!("{label}: {e}"), e.category()))?;
+    eprintln!(
+        "{label}: best TPS in the search {}",
+        s.best_tps.map(|t| format!("{t:.2}")).unwrap_or("-".into())
+    );
+    Ok(s)
+}
+
+/// The run's final figure, read back or made: its best reward retrained with fresh seeds.
+fn final_figure(
+    label: &str,
+    dir: &Path,
+    config: &EvolveConfig,
+    cfg: &CompareConfig,
+    summary: &sdkre::evolve::Summary,
+) -> Result<Option<FinalFigure>, Failure> {
+    let path = dir.join("final.json");
+    if let Ok(text) = std::fs::read_to_string(&path)
+        && let Ok(f) = serde_json::from_str::<FinalFigure>(&text)
+    {
+        return Ok(Some(f));
+    }
+    let Some(best) = &summary.best_reward else {
+        return Ok(None);
+    };
+    let best = if best.is_absolute() {
+        best.clone()
+    } else {
+        dir.join(best)
+    };
+    let seeds = compare::retrain_seeds(config.seed, cfg.retrain);
+    let mut tps = Vec::new();
+    for (r, &seed) in seeds.iter().enumerate() {
+        let (opened, _sandbox) = open_reward(
+            &best.to_string_lossy(),
+            &config.task,
+            false,
+            config.limits.clone(),
+        )?;
+        let mut reward = opened.into_fn();
+        let mut tc = config.train.clone();
+        tc.task = config.task.clone();
+        tc.seed = seed;
+        let rep = trainer::train(&tc, reward.as_mut(), "best", None, &mut |_| {})
+            .map_err(|e| fail(format!("{label}: retraining {}: {e}", r + 1), e.category()))?;
+        let played = trainer::play(&rep.policy, cfg.episodes, seed)
+            .map_err(|e| fail(format!("{label}: evaluating: {e}"), e.category()))?;
+        eprintln!(
+            "{label}: retraining {}/{}: TPS {:.2}",
+            r + 1,
+            seeds.len(),
+            played.tps
+        );
+        tps.push(played.tps);
+    }
+    let f = FinalFigure {
+        mean: tps.iter().sum::<f64>() / tps.len() as f64,
+        seeds,
+        tps,
+        search_best_tps: summary.best_tps,
+    };
+    let text = serde_json::to_string_pretty(&f).expect("json");
+    sdkre::util::atomic::write(&path, text.as_bytes()).map_err(|e| fail(e, "io"))?;
+    Ok(Some(f))
+}

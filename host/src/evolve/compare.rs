@@ -1,0 +1,320 @@
+//! `sdkre compare`: the paper's Table 5 on a task. Every mode × seed is an ordinary `evolve` run
+//! under one directory; each run's final figure is the paper's, its best reward re-trained with
+//! fresh seeds and evaluated with deterministic actions (`final.json`); the table gives per mode
+//! the mean, standard deviation and n of those figures and Welch's t-test against `sdkre`.
+//! Everything is resumable: a finished run and a written final figure are never redone.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::{EvolveConfig, EvolveError, Mode, Summary};
+use crate::core::score::Dim;
+use crate::core::stats::{Welch, mean, sample_std, welch};
+
+/// The modes a comparison knows: the four methods and the paper's ablations of SD-KRE.
+pub const MODES: &[&str] = &[
+    "sdkre",
+    "eureka",
+    "text2reward",
+    "human",
+    "no-decouple",
+    "no-kb",
+    "drop-s1",
+    "drop-s2",
+    "drop-s3",
+    "drop-s4",
+];
+
+/// A comparison's settings (`compare.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CompareConfig {
+    /// The modes, in table order (`sdkre` is the reference of the t-tests).
+    pub modes: Vec<String>,
+    /// Runs per mode, seeded 1..=seeds.
+    pub seeds: u32,
+    /// Fresh trainings of each run's best reward for its final figure.
+    pub retrain: u32,
+    /// Episodes each retrained policy is evaluated on.
+    pub episodes: usize,
+    /// The settings every run starts from (its mode, ablations and seed are set per run).
+    pub base: EvolveConfig,
+}
+
+/// One run of a comparison.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    /// Mode name.
+    pub mode: String,
+    /// Seed.
+    pub seed: u64,
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Its settings.
+    pub config: EvolveConfig,
+}
+
+/// The final figure of one run: its best reward re-trained with fresh seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FinalFigure {
+    /// The training seeds.
+    pub seeds: Vec<u64>,
+    /// Deterministic-policy TPS of each retraining.
+    pub tps: Vec<f64>,
+    /// Their mean: the run's figure.
+    pub mean: f64,
+    /// The best TPS the search itself saw (for reference; not the figure).
+    pub search_best_tps: Option<f64>,
+}
+
+/// One row of the table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModeRow {
+    /// Mode name.
+    pub mode: String,
+    /// Runs with a final figure.
+    pub n: usize,
+    /// Mean of the runs' figures.
+    pub mean: f64,
+    /// Their sample standard deviation.
+    pub std: f64,
+    /// Welch's test against `sdkre` (none for `sdkre` itself, or too few runs).
+    pub vs_sdkre: Option<Welch>,
+    /// The figures, in seed order.
+    pub values: Vec<f64>,
+}
+
+/// Checks a mode name.
+pub fn check_mode(mode: &str) -> Result<(), String> {
+    if MODES.contains(&mode) {
+        Ok(())
+    } else {
+        Err(format!(
+            "unknown mode `{mode}`; modes are {}",
+            MODES.join(", ")
+        ))
+    }
+}
+
+/// The settings of `mode` with `seed`, from `base`.
+pub fn variant(base: &EvolveConfig, mode: &str, seed: u64) -> Result<EvolveConfig, String> {
+    check_mode(mode)?;
+    let mut c = base.clone();
+    c.seed = seed;
+    c.train.seed = seed;
+    c.run_id = String::new();
+    match mode {
+        "sdkre" => c.mode = Mode::Sdkre,
+        "eureka" => c.mode = Mode::Eureka,
+        "text2reward" => c.mode = Mode::Text2reward,
+        "human" => c.mode = Mode::Human,
+        "no-decouple" => c.decouple = false,
+        "no-kb" => c.use_kb = false,
+        d => {
+            let dim = Dim::parse(d.trim_start_matches("drop-")).expect("checked");
+            c.score.drop = vec![dim];
+        }
+    }
+    Ok(c)
+}
+
+impl CompareConfig {
+    /// Every run, mode by mode, seed by seed, under `dir`.
+    pub fn runs(&self, dir: &Path) -> Result<Vec<RunSpec>, String> {
+        let mut out = Vec::new();
+        for m in &self.modes {
+            for s in 1..=self.seeds as u64 {
+                out.push(RunSpec {
+                    mode: m.clone(),
+                    seed: s,
+                    dir: dir.join(format!("{m}-seed{s}")),
+                    config: variant(&self.base, m, s)?,
+                });
+            }
+        }
+        Ok(out)
+    }
+
+    /// Checks the settings.
+    pub fn check(&self) -> Result<(), String> {
+        if self.modes.is_empty() || self.seeds == 0 || self.retrain == 0 || self.episodes == 0 {
+            return Err("modes, seeds, retrain and episodes must be non-empty/positive".into());
+        }
+        for (k, m) in self.modes.iter().enumerate() {
+            check_mode(m)?;
+            if self.modes[..k].contains(m) {
+                return Err(format!("mode `{m}` is listed twice"));
+            }
+        }
+        self.base.check()
+    }
+}
+
+/// The seeds a run's best reward is retrained with: disjoint from every search training (those
+/// use iterations from 1) and from every other run's.
+pub fn retrain_seeds(run_seed: u64, count: u32) -> Vec<u64> {
+    (0..count)
+        .map(|r| crate::util::hash::training_seed(run_seed, 0, r))
+        .collect()
+}
+
+/// Reads a run's finished summary, if it finished.
+pub fn finished_summary(dir: &Path) -> Result<Option<Summary>, EvolveError> {
+    let s: Option<Summary> = super::dir::read_json(&dir.join("summary.json"))?;
+    Ok(s.filter(|s| s.finished))
+}
+
+/// The table: one row per mode, in the comparison's order, with figures per seed.
+pub fn table(modes: &[String], figures: &[(String, u64, f64)]) -> Vec<ModeRow> {
+    let values = |m: &str| -> Vec<f64> {
+        let mut v: Vec<(u64, f64)> = figures
+            .iter()
+            .filter(|(mm, _, _)| mm == m)
+            .map(|(_, s, f)| (*s, *f))
+            .collect();
+        v.sort_by_key(|(s, _)| *s);
+        v.into_iter().map(|(_, f)| f).collect()
+    };
+    let reference = values("sdkre");
+    modes
+        .iter()
+        .map(|m| {
+            let v = values(m);
+            ModeRow {
+                mode: m.clone(),
+                n: v.len(),
+                mean: mean(&v),
+                std: sample_std(&v),
+                vs_sdkre: if m == "sdkre" {
+                    None
+                } else {
+                    welch(&v, &reference)
+                },
+                values: v,
+            }
+        })
+        .collect()
+}
+
+fn num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.3}")
+    } else {
+        "-".into()
+    }
+}
+
+/// The table as Markdown.
+pub fn markdown(task: &str, rows: &[ModeRow]) -> String {
+    let mut s = format!(
+        "Final TPS on {task}: each run's best reward retrained with fresh seeds, deterministic policy; mean ± sample std over runs; Welch's t-test against sdkre.\n\n| mode | n | mean | std | t vs sdkre | p vs sdkre |\n|---|---:|---:|---:|---:|---:|\n"
+    );
+    for r in rows {
+        let (t, p) = match &r.vs_sdkre {
+            Some(w) => (num(w.t), format!("{:.4}", w.p)),
+            None => ("-".into(), "-".into()),
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {t} | {p} |\n",
+            r.mode,
+            r.n,
+            num(r.mean),
+            num(r.std)
+        ));
+    }
+    s
+}
+
+/// The table as CSV.
+pub fn csv(rows: &[ModeRow]) -> String {
+    let mut s = String::from("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre\n");
+    for r in rows {
+        let w = |f: fn(&Welch) -> f64| {
+            r.vs_sdkre
+                .as_ref()
+                .map(|w| f(w).to_string())
+                .unwrap_or_default()
+        };
+        let n = |x: f64| {
+            if x.is_finite() {
+                x.to_string()
+            } else {
+                String::new()
+            }
+        };
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            r.mode,
+            r.n,
+            n(r.mean),
+            n(r.std),
+            w(|w| w.t),
+            w(|w| w.df),
+            w(|w| w.p)
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn modes_set_what_their_names_say() {
+        let base = EvolveConfig::default();
+        assert_eq!(variant(&base, "eureka", 2).unwrap().mode, Mode::Eureka);
+        let nd = variant(&base, "no-decouple", 2).unwrap();
+        assert!(!nd.decouple && nd.mode == Mode::Sdkre && nd.seed == 2 && nd.train.seed == 2);
+        assert!(!variant(&base, "no-kb", 1).unwrap().use_kb);
+        assert_eq!(
+            variant(&base, "drop-s3", 1).unwrap().score.drop,
+            vec![Dim::S3]
+        );
+        assert!(
+            variant(&base, "fancy", 1)
+                .unwrap_err()
+                .contains("unknown mode `fancy`")
+        );
+    }
+
+    #[test]
+    fn the_table_tests_each_mode_against_sdkre() {
+        let modes = vec!["sdkre".to_string(), "eureka".to_string()];
+        let figs = vec![
+            ("eureka".to_string(), 2, 312.0),
+            ("sdkre".to_string(), 1, 500.0),
+            ("sdkre".to_string(), 2, 487.5),
+            ("eureka".to_string(), 1, 455.5),
+            ("sdkre".to_string(), 3, 492.0),
+            ("eureka".to_string(), 3, 398.0),
+        ];
+        let rows = table(&modes, &figs);
+        assert_eq!(rows[0].values, vec![500.0, 487.5, 492.0]);
+        assert_eq!(rows[1].values, vec![455.5, 312.0, 398.0], "in seed order");
+        assert!(rows[0].vs_sdkre.is_none());
+        let w = rows[1].vs_sdkre.unwrap();
+        let direct = welch(&[455.5, 312.0, 398.0], &[500.0, 487.5, 492.0]).unwrap();
+        assert_eq!(w, direct);
+        let md = markdown("cart-pole", &rows);
+        assert!(md.contains("| sdkre | 3 | 493.167 |"), "{md}");
+        let c = csv(&rows);
+        assert_eq!(c.lines().count(), 3);
+        assert!(
+            c.lines().nth(2).unwrap().starts_with("eureka,3,388.5,"),
+            "{c}"
+        );
+    }
+
+    #[test]
+    fn retraining_seeds_are_not_search_seeds() {
+        let r = retrain_seeds(1, 3);
+        assert_eq!(r.len(), 3);
+        for i in 1..=5 {
+            for j in 0..16 {
+                assert!(!r.contains(&crate::util::hash::training_seed(1, i, j)));
+            }
+        }
+        assert!(retrain_seeds(2, 3).iter().all(|s| !r.contains(s)));
+    }
+}

@@ -1,0 +1,97 @@
+//! `sdkre compare` on a tiny budget: two modes x two seeds, the three tables, and a resumed
+//! comparison that finishes only what was missing.
+
+use crate::util::{ok, run, tmp};
+
+#[test]
+fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
+    let d = tmp();
+    let out = d.path().join("cmp");
+    let args = [
+        "compare",
+        "--task",
+        "cart-pole",
+        "--modes",
+        "sdkre,human",
+        "--seeds",
+        "2",
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "4096",
+        "--envs",
+        "32",
+        "--retrain",
+        "1",
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let first = ok(&args);
+    assert!(first.stdout.contains("| sdkre | 2 |"), "{}", first.stdout);
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["mode"], "sdkre");
+    assert_eq!(rows[1]["mode"], "human");
+    for r in rows {
+        assert_eq!(r["n"], 2, "{r}");
+        assert_eq!(r["values"].as_array().unwrap().len(), 2);
+    }
+    assert!(rows[0]["vs_sdkre"].is_null());
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(csv.starts_with("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre\n"));
+    assert!(
+        std::fs::read_to_string(out.join("table.md"))
+            .unwrap()
+            .contains("| human | 2 |")
+    );
+    // Each run's figure is a retraining, seeded apart from the search.
+    let f: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sdkre-seed1/final.json")).unwrap())
+            .unwrap();
+    assert_eq!(f["tps"].as_array().unwrap().len(), 1);
+
+    // A crash mid-comparison: one run's search and figure are gone.
+    let kept = std::fs::read_to_string(out.join("sdkre-seed1/final.json")).unwrap();
+    std::fs::remove_file(out.join("human-seed2/summary.json")).unwrap();
+    std::fs::remove_file(out.join("human-seed2/final.json")).unwrap();
+    let again = ok(&["compare", "--resume", out.to_str().unwrap()]);
+    assert!(
+        again
+            .stderr
+            .contains("sdkre seed 1: search finished before, kept"),
+        "{}",
+        again.stderr
+    );
+    assert!(
+        again.stderr.contains("human seed 2: resuming the search"),
+        "{}",
+        again.stderr
+    );
+    assert_eq!(
+        again.stderr.matches("retraining").count(),
+        1,
+        "only the missing figure is made again: {}",
+        again.stderr
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("sdkre-seed1/final.json")).unwrap(),
+        kept
+    );
+    assert!(out.join("human-seed2/final.json").exists());
+
+    // The same directory cannot start a second comparison; an unknown mode is refused.
+    assert_eq!(run(&args).code, 2);
+    let bad = run(&["compare", "--task", "cart-pole", "--modes", "sdkre,fancy"]);
+    assert!(
+        bad.stderr.contains("unknown mode `fancy`"),
+        "{}",
+        bad.stderr
+    );
+}
