@@ -43,9 +43,19 @@ fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
         assert_eq!(r["values"].as_array().unwrap().len(), 2);
     }
     assert!(rows[0]["vs_sdkre"].is_null());
+    // The correlation with the human reward on visited states: exactly 1 for the human reward
+    // itself, a correlation for SD-KRE's rewards.
+    let r_human = rows[1]["corr_human"].as_f64().unwrap();
+    assert!((r_human - 1.0).abs() < 1e-9, "{r_human}");
+    let r_sdkre = rows[0]["corr_human"].as_f64().unwrap();
+    assert!((-1.0..=1.0).contains(&r_sdkre), "{r_sdkre}");
+    assert!(
+        out.join("sdkre-seed1/retrain_1/log.jsonl").exists(),
+        "retrainings keep their logs"
+    );
     let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
-    assert!(csv.starts_with("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre\n"));
+    assert!(csv.starts_with("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre,corr_human\n"));
     assert!(
         std::fs::read_to_string(out.join("table.md"))
             .unwrap()

@@ -65,6 +65,11 @@ pub struct FinalFigure {
     pub mean: f64,
     /// The best TPS the search itself saw (for reference; not the figure).
     pub search_best_tps: Option<f64>,
+    /// Pearson correlation of the best reward's total with the human reward's, on the states its
+    /// first retrained policy and a human-reward policy visit (the paper's Fig. 5); none for a
+    /// task without a human reward or a comparison without the `human` mode.
+    #[serde(default)]
+    pub corr_human: Option<f64>,
 }
 
 /// One row of the table.
@@ -82,6 +87,9 @@ pub struct ModeRow {
     pub vs_sdkre: Option<Welch>,
     /// The figures, in seed order.
     pub values: Vec<f64>,
+    /// Mean correlation of the mode's best rewards with the human reward (see
+    /// [`FinalFigure::corr_human`]).
+    pub corr_human: Option<f64>,
 }
 
 /// Checks a mode name.
@@ -164,16 +172,27 @@ pub fn finished_summary(dir: &Path) -> Result<Option<Summary>, EvolveError> {
     Ok(s.filter(|s| s.finished))
 }
 
+/// One run's entry in the table: mode, seed, final figure, correlation with the human reward.
+pub type Figure = (String, u64, f64, Option<f64>);
+
 /// The table: one row per mode, in the comparison's order, with figures per seed.
-pub fn table(modes: &[String], figures: &[(String, u64, f64)]) -> Vec<ModeRow> {
+pub fn table(modes: &[String], figures: &[Figure]) -> Vec<ModeRow> {
     let values = |m: &str| -> Vec<f64> {
         let mut v: Vec<(u64, f64)> = figures
             .iter()
-            .filter(|(mm, _, _)| mm == m)
-            .map(|(_, s, f)| (*s, *f))
+            .filter(|(mm, ..)| mm == m)
+            .map(|(_, s, f, _)| (*s, *f))
             .collect();
         v.sort_by_key(|(s, _)| *s);
         v.into_iter().map(|(_, f)| f).collect()
+    };
+    let corr = |m: &str| -> Option<f64> {
+        let c: Vec<f64> = figures
+            .iter()
+            .filter(|(mm, ..)| mm == m)
+            .filter_map(|(.., c)| *c)
+            .collect();
+        (!c.is_empty()).then(|| mean(&c))
     };
     let reference = values("sdkre");
     modes
@@ -191,6 +210,7 @@ pub fn table(modes: &[String], figures: &[(String, u64, f64)]) -> Vec<ModeRow> {
                     welch(&v, &reference)
                 },
                 values: v,
+                corr_human: corr(m),
             }
         })
         .collect()
@@ -207,7 +227,7 @@ fn num(x: f64) -> String {
 /// The table as Markdown.
 pub fn markdown(task: &str, rows: &[ModeRow]) -> String {
     let mut s = format!(
-        "Final TPS on {task}: each run's best reward retrained with fresh seeds, deterministic policy; mean ± sample std over runs; Welch's t-test against sdkre.\n\n| mode | n | mean | std | t vs sdkre | p vs sdkre |\n|---|---:|---:|---:|---:|---:|\n"
+        "Final TPS on {task}: each run's best reward retrained with fresh seeds, deterministic policy; mean ± sample std over runs; Welch's t-test against sdkre; r human: correlation of the best reward with the human reward on visited states.\n\n| mode | n | mean | std | t vs sdkre | p vs sdkre | r human |\n|---|---:|---:|---:|---:|---:|---:|\n"
     );
     for r in rows {
         let (t, p) = match &r.vs_sdkre {
@@ -215,11 +235,12 @@ pub fn markdown(task: &str, rows: &[ModeRow]) -> String {
             None => ("-".into(), "-".into()),
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {t} | {p} |\n",
+            "| {} | {} | {} | {} | {t} | {p} | {} |\n",
             r.mode,
             r.n,
             num(r.mean),
-            num(r.std)
+            num(r.std),
+            r.corr_human.map(num).unwrap_or("-".into())
         ));
     }
     s
@@ -227,7 +248,7 @@ pub fn markdown(task: &str, rows: &[ModeRow]) -> String {
 
 /// The table as CSV.
 pub fn csv(rows: &[ModeRow]) -> String {
-    let mut s = String::from("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre\n");
+    let mut s = String::from("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre,corr_human\n");
     for r in rows {
         let w = |f: fn(&Welch) -> f64| {
             r.vs_sdkre
@@ -243,14 +264,15 @@ pub fn csv(rows: &[ModeRow]) -> String {
             }
         };
         s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{}\n",
             r.mode,
             r.n,
             n(r.mean),
             n(r.std),
             w(|w| w.t),
             w(|w| w.df),
-            w(|w| w.p)
+            w(|w| w.p),
+            r.corr_human.map(n).unwrap_or_default()
         ));
     }
     s
@@ -282,17 +304,23 @@ mod tests {
     fn the_table_tests_each_mode_against_sdkre() {
         let modes = vec!["sdkre".to_string(), "eureka".to_string()];
         let figs = vec![
-            ("eureka".to_string(), 2, 312.0),
-            ("sdkre".to_string(), 1, 500.0),
-            ("sdkre".to_string(), 2, 487.5),
-            ("eureka".to_string(), 1, 455.5),
-            ("sdkre".to_string(), 3, 492.0),
-            ("eureka".to_string(), 3, 398.0),
+            ("eureka".to_string(), 2, 312.0, Some(0.5)),
+            ("sdkre".to_string(), 1, 500.0, None),
+            ("sdkre".to_string(), 2, 487.5, None),
+            ("eureka".to_string(), 1, 455.5, Some(0.25)),
+            ("sdkre".to_string(), 3, 492.0, None),
+            ("eureka".to_string(), 3, 398.0, None),
         ];
         let rows = table(&modes, &figs);
         assert_eq!(rows[0].values, vec![500.0, 487.5, 492.0]);
         assert_eq!(rows[1].values, vec![455.5, 312.0, 398.0], "in seed order");
         assert!(rows[0].vs_sdkre.is_none());
+        assert_eq!(rows[0].corr_human, None);
+        assert_eq!(
+            rows[1].corr_human,
+            Some(0.375),
+            "the mean of the runs that have one"
+        );
         let w = rows[1].vs_sdkre.unwrap();
         let direct = welch(&[455.5, 312.0, 398.0], &[500.0, 487.5, 492.0]).unwrap();
         assert_eq!(w, direct);

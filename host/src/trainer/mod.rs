@@ -37,7 +37,7 @@ use update::Optimiser;
 
 pub use config::{PpoConfig, TrainConfig};
 pub use log::{IterationLog, Losses, RunFiles, Timing, TrainReport};
-pub use policy::{POLICY_FORMAT, PlayReport, Policy, play};
+pub use policy::{POLICY_FORMAT, PlayReport, Policy, play, rollout_rows};
 pub use resume::Resumed;
 
 /// Why training stopped early.

@@ -106,6 +106,34 @@ pub struct PlayReport {
     pub blown_up: usize,
 }
 
+/// The reward rows a policy visits with deterministic actions: `envs` environments reset with
+/// `seed`, `steps` steps (environments that end are reset and go on).
+pub fn rollout_rows(
+    policy: &Policy,
+    envs: usize,
+    steps: usize,
+    seed: u64,
+) -> Result<Vec<f32>, TrainError> {
+    let mut task = sdkre_tasks::make(&policy.task, envs, 1)?;
+    if policy.actor.input() != task.spec().obs_width() {
+        return Err(TrainError::Config(format!(
+            "the policy reads {} observations but {} has {}",
+            policy.actor.input(),
+            task.spec().name,
+            task.spec().obs_width()
+        )));
+    }
+    task.reset(seed);
+    let (mut scratch, mut cache, mut sr) = (Vec::new(), Cache::default(), StepResult::default());
+    let mut rows = Vec::new();
+    for _ in 0..steps {
+        let actions = policy.act_mean(task.observations(), envs, &mut scratch, &mut cache);
+        task.step(&actions, &mut sr)?;
+        rows.extend_from_slice(&sr.rows);
+    }
+    Ok(rows)
+}
+
 /// Runs `episodes` episodes of the policy's task with deterministic (mean) actions, one env per
 /// episode, and reports their TPS.
 pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, TrainError> {

@@ -139,7 +139,7 @@ pub fn run(a: CompareArgs) -> Outcome {
         cfg.retrain,
         dir.display()
     );
-    let mut figures = Vec::new();
+    let mut done: Vec<(usize, FinalFigure)> = Vec::new();
     for (k, r) in runs.iter().enumerate() {
         let label = format!("[{}/{}] {} seed {}", k + 1, runs.len(), r.mode, r.seed);
         let summary = match compare::finished_summary(&r.dir).map_err(|e| fail(&e, e.category()))? {
@@ -150,10 +150,15 @@ pub fn run(a: CompareArgs) -> Outcome {
             None => search(&label, &r.dir, &r.config)?,
         };
         match final_figure(&label, &r.dir, &r.config, &cfg, &summary)? {
-            Some(f) => figures.push((r.mode.clone(), r.seed, f.mean)),
+            Some(f) => done.push((k, f)),
             None => eprintln!("{label}: no best reward (every candidate failed): no figure"),
         }
     }
+    correlate(&runs, &mut done)?;
+    let figures: Vec<compare::Figure> = done
+        .iter()
+        .map(|(k, f)| (runs[*k].mode.clone(), runs[*k].seed, f.mean, f.corr_human))
+        .collect();
     let rows = compare::table(&cfg.modes, &figures);
     let md = compare::markdown(&task, &rows);
     let write = |name: &str, text: &str| {
@@ -233,7 +238,11 @@ fn final_figure(
         let mut tc = config.train.clone();
         tc.task = config.task.clone();
         tc.seed = seed;
-        let rep = trainer::train(&tc, reward.as_mut(), "best", None, &mut |_| {})
+        let files = trainer::RunFiles {
+            dir: dir.join(format!("retrain_{}", r + 1)),
+            resumable: false,
+        };
+        let rep = trainer::train(&tc, reward.as_mut(), "best", Some(&files), &mut |_| {})
             .map_err(|e| fail(format!("{label}: retraining {}: {e}", r + 1), e.category()))?;
         let played = trainer::play(&rep.policy, cfg.episodes, seed)
             .map_err(|e| fail(format!("{label}: evaluating: {e}"), e.category()))?;
@@ -250,8 +259,76 @@ fn final_figure(
         seeds,
         tps,
         search_best_tps: summary.best_tps,
+        corr_human: None,
     };
     let text = serde_json::to_string_pretty(&f).expect("json");
     sdkre::util::atomic::write(&path, text.as_bytes()).map_err(|e| fail(e, "io"))?;
     Ok(Some(f))
+}
+
+/// Rows each correlation is computed on: this many environments for this many steps, from each
+/// of the two policies.
+const CORR_ENVS: usize = 8;
+const CORR_STEPS: usize = 250;
+
+/// Fills in each figure's correlation with the human reward (Fig. 5): on the states the run's
+/// first retrained policy visits and those the first `human` run's policy visits, the Pearson
+/// correlation of the two rewards' totals. Needs a task with a human reward and the `human` mode.
+fn correlate(runs: &[compare::RunSpec], done: &mut [(usize, FinalFigure)]) -> Outcome {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let task = first.config.task.clone();
+    let name = task_def(&task)?.spec.name.to_string();
+    let Ok(mut human) = sdkre::compiler::native::human::native(&name) else {
+        return Ok(());
+    };
+    let Some(human_policy) = runs
+        .iter()
+        .filter(|r| r.mode == "human")
+        .map(|r| r.dir.join("retrain_1/policy.json"))
+        .find(|p| p.exists())
+    else {
+        return Ok(());
+    };
+    let human_policy = trainer::Policy::load(&human_policy).map_err(|e| fail(e, "input"))?;
+    for (k, f) in done.iter_mut() {
+        if f.corr_human.is_some() {
+            continue;
+        }
+        let r = &runs[*k];
+        let own = trainer::Policy::load(&r.dir.join("retrain_1/policy.json"))
+            .map_err(|e| fail(e, "input"))?;
+        let mut rows = trainer::rollout_rows(&own, CORR_ENVS, CORR_STEPS, r.seed)
+            .map_err(|e| fail(&e, e.category()))?;
+        rows.extend(
+            trainer::rollout_rows(&human_policy, CORR_ENVS, CORR_STEPS, r.seed)
+                .map_err(|e| fail(&e, e.category()))?,
+        );
+        let best = r.dir.join("best_reward.rs");
+        if !best.exists() {
+            continue;
+        }
+        let (opened, _sandbox) = open_reward(
+            &best.to_string_lossy(),
+            &task,
+            false,
+            r.config.limits.clone(),
+        )?;
+        let mut reward = opened.into_fn();
+        let n = rows.len() / reward.row_width();
+        let totals = |rf: &mut dyn sdkre::reward::RewardFn| -> Result<Vec<f64>, Failure> {
+            let mut out = sdkre::reward::RewardOutput::default();
+            rf.compute(&rows, n, &mut out)
+                .map_err(|e| fail(&e, e.category()))?;
+            Ok(out.total.iter().map(|&v| f64::from(v)).collect())
+        };
+        let c = totals(reward.as_mut())?;
+        let h = totals(human.as_mut())?;
+        f.corr_human = sdkre::core::stats::pearson(&c, &h);
+        let text = serde_json::to_string_pretty(&f).expect("json");
+        sdkre::util::atomic::write(&r.dir.join("final.json"), text.as_bytes())
+            .map_err(|e| fail(e, "io"))?;
+    }
+    Ok(())
 }
