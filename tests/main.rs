@@ -13,5 +13,7 @@ mod llm_loop;
 mod llm_replies;
 mod llm_server;
 mod robots;
+mod run_lock;
 mod sandbox;
+mod slurm;
 mod units;

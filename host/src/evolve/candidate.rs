@@ -118,6 +118,7 @@ impl Run {
         reply: Reply,
         shown: &[UnitRef],
         repairs: Vec<CandidateError>,
+        threads: usize,
         target: &Target,
         compiler: &Compiler,
         sandbox: &Sandbox,
@@ -140,13 +141,19 @@ impl Run {
         let outcome = match reply {
             Ok(reply) => {
                 match self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)? {
-                    Ok(ready) => self.train_and_score(&cdir, i, j, ready, events, &mut res),
+                    Ok(ready) => {
+                        self.train_and_score(&cdir, i, j, threads, ready, events, &mut res)
+                    }
                     Err(e) => Err(e),
                 }
             }
             Err(e) => Err(e),
         };
         if let Err(e) = outcome {
+            // Stopped on request: no result, so a resume trains it again.
+            if e.stage == "train" && e.category == "interrupted" {
+                return Err(EvolveError::Interrupted);
+            }
             res.error = Some(e);
         }
         write_json(&cdir.join("result.json"), &res)?;
@@ -242,6 +249,7 @@ impl Run {
         cdir: &Path,
         i: u32,
         j: u32,
+        threads: usize,
         mut ready: Ready,
         events: &(dyn Fn(Event<'_>) + Sync),
         res: &mut CandidateResult,
@@ -250,7 +258,7 @@ impl Run {
         let t = Instant::now();
         let mut train_cfg = cfg.train.clone();
         train_cfg.task = cfg.task.clone();
-        train_cfg.threads = 1;
+        train_cfg.threads = threads;
         // Every candidate of every run trains on its own seed (see `training_seed`).
         train_cfg.seed = crate::util::hash::training_seed(cfg.train.seed, i, j);
         events(Event::Training {

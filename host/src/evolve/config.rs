@@ -73,6 +73,8 @@ pub struct EvolveConfig {
     pub limits: SandboxLimits,
     /// A knowledge base file whose records the run starts from (read only).
     pub kb_seed: Option<PathBuf>,
+    /// Where candidates train: in this process, or as jobs of a Slurm cluster.
+    pub executor: super::executor::ExecutorConfig,
     /// In human mode, the reward trained instead of the task's human reward: a source (`.rs`), a
     /// component (`.wasm`) or a composition of unit plugins (`.toml`).
     pub baseline: Option<PathBuf>,
@@ -98,6 +100,7 @@ impl Default for EvolveConfig {
             score: ScoreConfig::default(),
             limits: SandboxLimits::default(),
             kb_seed: None,
+            executor: Default::default(),
             baseline: None,
         }
     }
@@ -109,7 +112,7 @@ impl EvolveConfig {
         if self.iterations == 0 || self.samples == 0 {
             return Err("iterations and samples must be positive".into());
         }
-        Ok(())
+        self.executor.check()
     }
 }
 

@@ -20,6 +20,12 @@ pub enum EvolveError {
     /// The compiler or sandbox could not be set up.
     #[error("{0}")]
     Setup(String),
+    /// Another process holds the run directory.
+    #[error("{0}")]
+    Busy(String),
+    /// A stop was requested (SIGINT/SIGTERM); what finished is kept.
+    #[error("stopped on request; finished candidates are kept")]
+    Interrupted,
     /// Every proposal of an iteration failed.
     #[error("{message}")]
     Propose {
@@ -37,6 +43,8 @@ impl EvolveError {
             EvolveError::Config(_) => "config",
             EvolveError::Io(_) => "io",
             EvolveError::Setup(_) => "setup",
+            EvolveError::Busy(_) => "busy",
+            EvolveError::Interrupted => "interrupted",
             EvolveError::Propose { category, .. } => category,
         }
     }

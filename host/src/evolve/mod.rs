@@ -30,7 +30,9 @@ mod candidate;
 pub mod compare;
 mod config;
 mod dir;
+pub mod executor;
 mod kb_update;
+pub mod lock;
 mod prompt;
 mod propose;
 mod records;
@@ -38,8 +40,6 @@ mod repair;
 mod summary;
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use crate::compiler::{Compiler, Target};
@@ -52,23 +52,29 @@ use summary::{Best, iteration_record, update_best};
 pub use candidate::{Built, build_reply, source_of};
 pub use config::{EvolveConfig, Mode, ProposerKind, parse_dim};
 pub use dir::EvolveError;
+pub use executor::{ExecutorConfig, ExecutorKind, Work};
 pub use propose::ReplyText;
 pub use records::{
     CandidateError, CandidateResult, Event, IterationRecord, PromptFile, ReplyMeta, ScoredUnit,
     StageTimes, Summary,
 };
 
-/// A run in its directory.
+/// A run in its directory, holding the directory's lock ([`lock`]) while it exists.
 pub struct Run {
     /// The directory.
     pub dir: PathBuf,
     /// Its settings.
     pub config: EvolveConfig,
+    lock: Option<lock::RunLock>,
+    /// What taking the lock said (a stale lock taken over), told as the run's first event.
+    lock_note: Option<String>,
 }
 
 impl Run {
-    /// Creates a run directory (refusing one that already holds a run).
+    /// Creates a run directory (refusing one that already holds a run) and takes its lock.
     pub fn create(dir: &Path, mut config: EvolveConfig) -> Result<Run, EvolveError> {
+        std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
+        let (lock, lock_note) = Self::lock(dir)?;
         if dir.join("config.json").exists() {
             return Err(EvolveError::Config(format!(
                 "{} already holds a run: resume it with `sdkre evolve --resume {}` or pick another --out",
@@ -94,23 +100,43 @@ impl Run {
                 std::process::id()
             );
         }
-        std::fs::create_dir_all(dir).map_err(|e| io(e, dir))?;
         write_json(&dir.join("config.json"), &config)?;
         Ok(Run {
             dir: dir.to_path_buf(),
             config,
+            lock: Some(lock),
+            lock_note,
         })
     }
 
-    /// Opens an existing run to resume it.
+    /// Opens an existing run to resume it, taking its lock: `error[busy]` while another
+    /// process holds it.
     pub fn open(dir: &Path) -> Result<Run, EvolveError> {
+        let mut run = Self::open_unlocked(dir)?;
+        let (lock, note) = Self::lock(dir)?;
+        run.lock = Some(lock);
+        run.lock_note = note;
+        Ok(run)
+    }
+
+    /// Opens a run without its lock, to work on one candidate whose files the lock holder
+    /// wrote (`sdkre candidate`, the Slurm executor's jobs); never to run the loop.
+    pub fn open_unlocked(dir: &Path) -> Result<Run, EvolveError> {
         let config: EvolveConfig = read_json(&dir.join("config.json"))?.ok_or_else(|| {
             EvolveError::Config(format!("{} holds no run (no config.json)", dir.display()))
         })?;
         Ok(Run {
             dir: dir.to_path_buf(),
             config,
+            lock: None,
+            lock_note: None,
         })
+    }
+
+    fn lock(dir: &Path) -> Result<(lock::RunLock, Option<String>), EvolveError> {
+        let mut note = None;
+        let l = lock::acquire(dir, &mut |n| note = Some(n))?;
+        Ok((l, note))
     }
 
     fn initial_kb(&self) -> Result<KnowledgeBase, EvolveError> {
@@ -141,6 +167,14 @@ impl Run {
         sandbox: &Sandbox,
     ) -> Result<Summary, EvolveError> {
         let cfg = &self.config;
+        if self.lock.is_none() {
+            return Err(EvolveError::Config(
+                "a run opened without its lock cannot run the loop".into(),
+            ));
+        }
+        if let Some(n) = &self.lock_note {
+            events(Event::Note(n.clone()));
+        }
         let spec = sdkre_tasks::resolve(&cfg.task)
             .map_err(|e| EvolveError::Config(e.to_string()))?
             .spec;
@@ -162,6 +196,9 @@ impl Run {
                 times.add(&rec.times);
                 records.push(rec);
                 continue;
+            }
+            if crate::util::stop::requested() {
+                return Err(EvolveError::Interrupted);
             }
             let started = Instant::now();
             let mut it_times = StageTimes::default();
@@ -190,9 +227,10 @@ impl Run {
             let replies = self.repair_stage(proposer, i, &prompt, replies, &target, compiler)?;
             it_times.repair += t.elapsed().as_secs_f64();
 
-            for (j, r) in
-                self.candidates(i, replies, &prompt, &target, compiler, sandbox, events)?
-            {
+            if crate::util::stop::requested() {
+                return Err(EvolveError::Interrupted);
+            }
+            for (j, r) in self.execute(i, replies, &prompt, &target, compiler, sandbox, events)? {
                 results[j as usize] = Some(r);
             }
             let results: Vec<CandidateResult> =
@@ -243,62 +281,6 @@ impl Run {
             self.write_summary(&describe, &records, best, times)?;
         }
         self.write_summary(&describe, &records, best, times)
-    }
-
-    /// Runs the candidate stage for every reply, `jobs` candidates at a time.
-    #[allow(clippy::too_many_arguments)]
-    fn candidates(
-        &self,
-        i: u32,
-        replies: Vec<(u32, repair::Repaired)>,
-        prompt: &PromptFile,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
-    ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
-        let jobs = if self.config.jobs == 0 {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        } else {
-            self.config.jobs
-        }
-        .min(replies.len().max(1));
-        let next = AtomicUsize::new(0);
-        let done: Mutex<Vec<(u32, Result<CandidateResult, EvolveError>)>> = Mutex::new(Vec::new());
-        std::thread::scope(|s| {
-            for _ in 0..jobs {
-                s.spawn(|| {
-                    loop {
-                        let k = next.fetch_add(1, Ordering::SeqCst);
-                        let Some((j, r)) = replies.get(k) else {
-                            break;
-                        };
-                        let r = self.candidate_stage(
-                            i,
-                            *j,
-                            r.reply.clone(),
-                            &prompt.units,
-                            r.repairs.clone(),
-                            target,
-                            compiler,
-                            sandbox,
-                            events,
-                        );
-                        if let Ok(res) = &r {
-                            events(Event::Candidate(res));
-                        }
-                        done.lock().expect("lock").push((*j, r));
-                    }
-                });
-            }
-        });
-        done.into_inner()
-            .expect("lock")
-            .into_iter()
-            .map(|(j, r)| r.map(|r| (j, r)))
-            .collect()
     }
 }
 

@@ -7,7 +7,7 @@ use super::{CandidateError, EvolveError, Mode, PromptFile, ReplyMeta, Run};
 use crate::proposers::{Proposal, ProposeError, Proposer, Request};
 
 /// A reply as the candidate stages see it.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ReplyText {
     /// The text, as the proposer wrote it.
     pub text: String,

@@ -203,6 +203,8 @@ pub enum Event<'a> {
     Candidate(&'a CandidateResult),
     /// An iteration finished.
     IterationDone(&'a IterationRecord),
+    /// Something a person watching should read (a lock taken over, a job submitted).
+    Note(String),
 }
 
 /// What the proposers are given for an iteration (`prompt.json`).

@@ -70,6 +70,13 @@ pub enum TrainError {
     /// Writing the log or a checkpoint failed.
     #[error("{0}")]
     Io(String),
+    /// A stop was requested ([`crate::util::stop`]) after this many finished iterations; a
+    /// resumable run wrote its checkpoint first.
+    #[error("stopped on request after {iterations} training iteration(s)")]
+    Interrupted {
+        /// Iterations finished.
+        iterations: u64,
+    },
 }
 
 impl TrainError {
@@ -82,6 +89,7 @@ impl TrainError {
             TrainError::Config(_) => "config",
             TrainError::Diverged { .. } => "diverged",
             TrainError::Io(_) => "io",
+            TrainError::Interrupted { .. } => "interrupted",
         }
     }
 }
@@ -191,6 +199,16 @@ fn run(
     let mut env_steps = policy.env_steps;
 
     for iteration in done + 1..=iterations {
+        if crate::util::stop::requested() {
+            if let Some(f) = files
+                && iteration > 1
+            {
+                f.checkpoint_state(&state_of(&policy, &optimiser, &collector, &rng))?;
+            }
+            return Err(TrainError::Interrupted {
+                iterations: iteration - 1,
+            });
+        }
         let it_start = Instant::now();
         let stats = collector.collect(
             task.as_mut(),
@@ -257,15 +275,7 @@ fn run(
                 .and_then(|_| file.flush())
                 .map_err(|e| RunFiles::io(e, &f.dir.join("log.jsonl")))?;
             if iteration % cfg.checkpoint_every.max(1) as u64 == 0 || iteration == iterations {
-                f.checkpoint_state(&resume::TrainState {
-                    format: resume::STATE_FORMAT.into(),
-                    policy: policy.clone(),
-                    adam_actor: optimiser.adam_actor.clone(),
-                    adam_critic: optimiser.adam_critic.clone(),
-                    running_return: collector.running_return.clone(),
-                    ret_norm: collector.ret_norm.clone(),
-                    rng: resume::RngState::of(&rng),
-                })?;
+                f.checkpoint_state(&state_of(&policy, &optimiser, &collector, &rng))?;
             }
         }
         observe(&row);
@@ -276,6 +286,24 @@ fn run(
         policy,
         wall: started.elapsed().as_secs_f64(),
     })
+}
+
+/// What `sdkre train --resume` needs to go on from here.
+fn state_of(
+    policy: &Policy,
+    optimiser: &Optimiser,
+    collector: &Collector,
+    rng: &ChaCha8Rng,
+) -> resume::TrainState {
+    resume::TrainState {
+        format: resume::STATE_FORMAT.into(),
+        policy: policy.clone(),
+        adam_actor: optimiser.adam_actor.clone(),
+        adam_critic: optimiser.adam_critic.clone(),
+        running_return: collector.running_return.clone(),
+        ret_norm: collector.ret_norm.clone(),
+        rng: resume::RngState::of(rng),
+    }
 }
 
 fn sorted(names: &[String]) -> Vec<String> {

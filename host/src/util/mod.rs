@@ -4,3 +4,4 @@ pub mod atomic;
 pub mod config;
 pub(crate) mod hash;
 pub(crate) mod scan;
+pub mod stop;

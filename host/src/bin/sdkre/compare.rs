@@ -49,6 +49,10 @@ pub struct CompareArgs {
     /// Who writes candidates.
     #[arg(long, value_enum)]
     proposer: Option<ProposerKind>,
+    /// Where candidates train; with `slurm` every run's search goes on at once, its candidates
+    /// as jobs of the cluster (settings in the config's [executor] table).
+    #[arg(long, value_enum)]
+    executor: Option<sdkre::evolve::ExecutorKind>,
     /// A TOML or JSON EvolveConfig every run starts from (flags override it).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -83,6 +87,9 @@ fn new_comparison(a: &CompareArgs) -> Result<(PathBuf, CompareConfig), Failure> 
     }
     if let Some(v) = a.proposer {
         base.proposer = v;
+    }
+    if let Some(v) = a.executor {
+        base.executor.kind = v;
     }
     base.llm = base.llm.from_env();
     let cfg = CompareConfig {
@@ -139,16 +146,48 @@ pub fn run(a: CompareArgs) -> Outcome {
         cfg.retrain,
         dir.display()
     );
-    let mut done: Vec<(usize, FinalFigure)> = Vec::new();
-    for (k, r) in runs.iter().enumerate() {
-        let label = format!("[{}/{}] {} seed {}", k + 1, runs.len(), r.mode, r.seed);
-        let summary = match compare::finished_summary(&r.dir).map_err(|e| fail(&e, e.category()))? {
+    sdkre::util::stop::install().map_err(|e| Failure::work("setup", e))?;
+    let _lock = sdkre::evolve::lock::acquire(&dir, &mut |n| eprintln!("{n}"))
+        .map_err(|e| fail(&e, e.category()))?;
+    let label = |k: usize| {
+        let r = &runs[k];
+        format!("[{}/{}] {} seed {}", k + 1, runs.len(), r.mode, r.seed)
+    };
+    let summary_of = |k: usize| -> Result<sdkre::evolve::Summary, Failure> {
+        let r = &runs[k];
+        match compare::finished_summary(&r.dir).map_err(|e| fail(&e, e.category()))? {
             Some(s) => {
-                eprintln!("{label}: search finished before, kept");
-                s
+                eprintln!("{}: search finished before, kept", label(k));
+                Ok(s)
             }
-            None => search(&label, &r.dir, &r.config)?,
+            None => search(&label(k), &r.dir, &r.config),
+        }
+    };
+    // On a cluster every search goes on at once (each mostly waits for its jobs); here, one
+    // after another, each using the cores for its candidates.
+    let summaries: Vec<Result<sdkre::evolve::Summary, Failure>> =
+        if cfg.base.executor.kind == sdkre::evolve::ExecutorKind::Slurm {
+            std::thread::scope(|s| {
+                let handles: Vec<_> = (0..runs.len())
+                    .map(|k| s.spawn(move || summary_of(k)))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("search thread"))
+                    .collect()
+            })
+        } else {
+            let mut v = Vec::new();
+            for k in 0..runs.len() {
+                let s = summary_of(k)?;
+                v.push(Ok(s));
+            }
+            v
         };
+    let mut done: Vec<(usize, FinalFigure)> = Vec::new();
+    for (k, (r, summary)) in runs.iter().zip(summaries).enumerate() {
+        let label = label(k);
+        let summary = summary?;
         match final_figure(&label, &r.dir, &r.config, &cfg, &summary)? {
             Some(f) => done.push((k, f)),
             None => eprintln!("{label}: no best reward (every candidate failed): no figure"),
@@ -194,7 +233,11 @@ fn search(
     .map_err(|e| fail(&e, e.category()))?;
     let mut proposer = super::evolve::proposer_for(&run.config)?;
     let s = run
-        .run(proposer.as_mut(), &|_| {})
+        .run(proposer.as_mut(), &|e| {
+            if let sdkre::evolve::Event::Note(n) = e {
+                eprintln!("{label}: {n}");
+            }
+        })
         .map_err(|e| fail(format!("{label}: {e}"), e.category()))?;
     eprintln!(
         "{label}: best TPS in the search {}",

@@ -72,6 +72,10 @@ pub struct EvolveArgs {
     /// LLM base URL up to /v1 (or SDKRE_LLM_BASE_URL).
     #[arg(long)]
     base_url: Option<String>,
+    /// Where candidates train: here, or as jobs of a Slurm cluster (settings in the config's
+    /// [executor] table; the run directory must be on a filesystem the nodes share).
+    #[arg(long, value_enum)]
+    executor: Option<sdkre::evolve::ExecutorKind>,
     /// Run directory (default: runs/evolve-TASK-TIMESTAMP).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -107,6 +111,7 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
     set!(c.train.steps, a.train_steps);
     set!(c.train.envs, a.envs);
     set!(c.jobs, a.jobs);
+    set!(c.executor.kind, a.executor);
     if let Some(s) = a.seed {
         c.seed = s;
         c.train.seed = s;
@@ -176,6 +181,7 @@ pub fn run(a: EvolveArgs) -> Outcome {
                 || a.reward.is_some()
                 || a.model.is_some()
                 || a.base_url.is_some()
+                || a.executor.is_some()
                 || a.out.is_some();
             if others {
                 return Err(Failure::usage(format!(
@@ -197,6 +203,7 @@ pub fn run(a: EvolveArgs) -> Outcome {
             (Run::create(&out, c).map_err(failure)?, proposer)
         }
     };
+    sdkre::util::stop::install().map_err(|e| Failure::work("setup", e))?;
     let c = run.config.clone();
     let who = if c.mode == Mode::Human {
         match &c.baseline {
@@ -216,6 +223,17 @@ pub fn run(a: EvolveArgs) -> Outcome {
     );
     eprintln!("proposer: {who}");
     eprintln!("run directory: {}", run.dir.display());
+    if c.executor.kind == sdkre::evolve::ExecutorKind::Slurm {
+        eprintln!(
+            "executor: slurm ({} cpu(s) per candidate job{})",
+            c.executor.cpus_per_task,
+            c.executor
+                .partition
+                .as_ref()
+                .map(|p| format!(", partition {p}"))
+                .unwrap_or_default()
+        );
+    }
 
     let multi = MultiProgress::new();
     let style = |t: &str| {
@@ -290,18 +308,21 @@ pub fn run(a: EvolveArgs) -> Outcome {
             ));
             cands.set_position(0);
         }
+        Event::Note(n) => multi.suspend(|| eprintln!("{n}")),
     };
     let summary = run.run(proposer.as_mut(), &on_event);
     iters.finish_and_clear();
     cands.finish_and_clear();
-    let summary = summary.map_err(|e| {
-        Failure::work(
+    let summary = summary.map_err(|e| match e {
+        // Another writer holds the directory: nothing of this process's to resume.
+        sdkre::evolve::EvolveError::Busy(_) => failure(e),
+        e => Failure::work(
             e.category(),
             format!(
                 "{e}\nthe run so far is kept; continue it with `sdkre evolve --resume {}`",
                 run.dir.display()
             ),
-        )
+        ),
     })?;
     print_summary(&summary, &run.dir);
     Ok(())

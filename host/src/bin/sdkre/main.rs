@@ -3,6 +3,7 @@
 //! bad usage. One file per command; `common.rs` holds what they share.
 
 mod build;
+mod candidate;
 mod common;
 mod compare;
 mod compose;
@@ -63,6 +64,9 @@ enum Command {
     /// Check the configured language-model endpoint.
     #[command(subcommand)]
     Llm(llm::LlmCmd),
+    /// One candidate of a run from its files (what the Slurm executor's jobs run).
+    #[command(hide = true)]
+    Candidate(candidate::CandidateArgs),
 }
 
 fn main() -> ExitCode {
@@ -114,5 +118,6 @@ fn run(command: Command) -> Outcome {
         Command::Compare(a) => compare::run(a),
         Command::Compose(a) => compose::run(a),
         Command::Llm(c) => llm::run(c),
+        Command::Candidate(a) => candidate::run(a),
     }
 }

@@ -1,0 +1,243 @@
+//! `--executor slurm` against a real single-node Slurm (`tests/slurm/up.sh` starts one; `.ci/run`
+//! does, then runs these with `--ignored`): the same per-candidate fitness as the local
+//! executor, a cancelled job as the candidate's `executor` error, and `kill -9` of `evolve`
+//! followed by `--resume` re-attaching to the jobs instead of submitting them again.
+
+use std::path::Path;
+use std::process::Command;
+
+use crate::run_lock::{holder_pid, results, spawn, wait_for};
+use crate::util::{ok, run, tmp};
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{p:?}: {e}")))
+        .unwrap()
+}
+
+fn fitness(dir: &Path, j: u32) -> Option<f64> {
+    json(&dir.join(format!("iter_01/cand_{j:02}/result.json")))["fitness"].as_f64()
+}
+
+fn job_id(dir: &Path, j: u32) -> Option<String> {
+    let p = dir.join(format!("iter_01/cand_{j:02}/slurm.json"));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()?;
+    v["job_id"].as_str().map(String::from)
+}
+
+fn submissions(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("jobs.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn evolve_args<'a>(dir: &'a str, steps: &'a str, executor: &'a str) -> Vec<&'a str> {
+    vec![
+        "evolve",
+        "--task",
+        "cart-pole",
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--seed",
+        "7",
+        "--train-steps",
+        steps,
+        "--executor",
+        executor,
+        "--out",
+        dir,
+    ]
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn slurm_jobs_give_the_fitness_the_local_executor_gives() {
+    let d = tmp();
+    let (local, slurm) = (d.path().join("local"), d.path().join("slurm"));
+    ok(&evolve_args(local.to_str().unwrap(), "20000", "local"));
+    let out = ok(&evolve_args(slurm.to_str().unwrap(), "20000", "slurm"));
+    assert!(
+        out.stderr.contains("submitted as Slurm job"),
+        "{}",
+        out.stderr
+    );
+    for j in 0..2 {
+        let (l, s) = (fitness(&local, j), fitness(&slurm, j));
+        assert!(l.is_some(), "candidate {j} trained locally");
+        assert_eq!(l, s, "candidate {j}: local {l:?}, slurm {s:?}");
+        assert!(
+            job_id(&slurm, j).is_some(),
+            "candidate {j}'s job id is recorded"
+        );
+        assert!(
+            slurm
+                .join(format!("iter_01/cand_{j:02}/slurm.err"))
+                .exists()
+        );
+    }
+    assert_eq!(submissions(&slurm).len(), 2);
+    assert!(!local.join("jobs.jsonl").exists());
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn a_cancelled_job_is_the_candidates_executor_error_and_the_run_completes() {
+    let d = tmp();
+    let dir = d.path().join("run");
+    let dir_s = dir.to_str().unwrap();
+    let mut child = spawn(
+        &evolve_args(dir_s, "2000000", "slurm"),
+        &d.path().join("log"),
+    );
+    wait_for("candidate 0's job", || job_id(&dir, 0).is_some());
+    let id = job_id(&dir, 0).unwrap();
+    assert!(Command::new("scancel").arg(&id).status().unwrap().success());
+    // Candidate 1 trains on: stop it early too, but by cancelling it after the first is
+    // recorded, so the run ends in reasonable time with one executor error of each kind.
+    wait_for("candidate 0's result", || results(&dir, 1) == 1);
+    let id1 = job_id(&dir, 1).unwrap();
+    assert!(
+        Command::new("scancel")
+            .arg(&id1)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let st = child.wait().unwrap();
+    let log = std::fs::read_to_string(d.path().join("log")).unwrap();
+    assert!(st.success(), "{log}");
+    for (j, id) in [(0, id), (1, id1)] {
+        let r = json(&dir.join(format!("iter_01/cand_{j:02}/result.json")));
+        assert_eq!(r["error"]["category"], "executor", "{r}");
+        assert_eq!(r["error"]["stage"], "executor", "{r}");
+        let msg = r["error"]["message"].as_str().unwrap();
+        assert!(
+            msg.starts_with(&format!("Slurm job {id} ended CANCELLED")),
+            "{msg}"
+        );
+    }
+    assert!(
+        log.contains("failed at executor with error[executor]"),
+        "{log}"
+    );
+    assert!(dir.join("summary.json").exists());
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn kill_9_of_evolve_then_resume_reattaches_to_its_jobs_and_trains_nothing_twice() {
+    let d = tmp();
+    let dir = d.path().join("run");
+    let dir_s = dir.to_str().unwrap();
+    let mut child = spawn(
+        &evolve_args(dir_s, "300000", "slurm"),
+        &d.path().join("log"),
+    );
+    wait_for("both jobs", || {
+        job_id(&dir, 0).is_some() && job_id(&dir, 1).is_some()
+    });
+    assert_eq!(holder_pid(&dir), Some(child.id()));
+    // A second writer on a run whose candidates are on the cluster is refused too.
+    let busy = run(&["evolve", "--resume", dir_s]);
+    assert_eq!(busy.code, 1);
+    assert!(busy.stderr.contains("error[busy]"), "{}", busy.stderr);
+
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    child.wait().unwrap();
+    let ids = (job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap());
+    let resumed = ok(&["evolve", "--resume", dir_s]);
+    assert!(
+        resumed.stderr.contains("took over the lock of pid"),
+        "{}",
+        resumed.stderr
+    );
+    // Each job was either still running (re-attached) or had finished while nobody watched.
+    let reattached = resumed.stderr.matches("re-attached to Slurm job").count();
+    assert!(reattached <= 2, "{}", resumed.stderr);
+    assert!(
+        !resumed.stderr.contains("submitted as Slurm job"),
+        "{}",
+        resumed.stderr
+    );
+    let subs = submissions(&dir);
+    assert_eq!(subs.len(), 2, "one submission per candidate: {subs:?}");
+    assert_eq!((job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap()), ids);
+    for j in 0..2 {
+        assert!(fitness(&dir, j).is_some(), "candidate {j} trained");
+    }
+    assert!(dir.join("summary.json").exists());
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn ctrl_c_cancels_the_runs_jobs_and_a_resume_submits_them_again() {
+    let d = tmp();
+    let dir = d.path().join("run");
+    let dir_s = dir.to_str().unwrap();
+    let mut child = spawn(
+        &evolve_args(dir_s, "2000000", "slurm"),
+        &d.path().join("log"),
+    );
+    wait_for("both jobs", || {
+        job_id(&dir, 0).is_some() && job_id(&dir, 1).is_some()
+    });
+    let ids = [job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap()];
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let st = child.wait().unwrap();
+    let log = std::fs::read_to_string(d.path().join("log")).unwrap();
+    assert_eq!(st.code(), Some(1), "{log}");
+    assert!(
+        log.contains(&format!("cancelled Slurm job(s) {}, {}", ids[0], ids[1])),
+        "{log}"
+    );
+    assert!(
+        log.trim_end()
+            .ends_with(&format!("`sdkre evolve --resume {dir_s}`")),
+        "{log}"
+    );
+    for id in &ids {
+        let out = Command::new("scontrol")
+            .args(["-o", "show", "job", id])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            text.contains("JobState=CANCELLED") || text.contains("JobState=COMPLETING"),
+            "job {id}: {text}"
+        );
+    }
+    assert_eq!(results(&dir, 2), 0, "cancelled candidates keep no result");
+    assert!(job_id(&dir, 0).is_none(), "a cancelled job is forgotten");
+
+    // Resumed, both are submitted anew (then stopped again, to keep the test short).
+    let mut again = spawn(&["evolve", "--resume", dir_s], &d.path().join("again"));
+    wait_for("new jobs", || {
+        job_id(&dir, 0).is_some() && job_id(&dir, 1).is_some()
+    });
+    let new = [job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap()];
+    assert_ne!(new, ids);
+    assert_eq!(submissions(&dir).len(), 4);
+    assert!(
+        Command::new("kill")
+            .args(["-INT", &again.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    assert_eq!(again.wait().unwrap().code(), Some(1));
+}
