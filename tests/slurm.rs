@@ -241,3 +241,41 @@ fn ctrl_c_cancels_the_runs_jobs_and_a_resume_submits_them_again() {
     );
     assert_eq!(again.wait().unwrap().code(), Some(1));
 }
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn compare_fans_its_runs_out_as_slurm_jobs() {
+    let d = tmp();
+    let out = d.path().join("cmp");
+    let o = ok(&[
+        "compare",
+        "--task",
+        "cart-pole",
+        "--modes",
+        "sdkre,human",
+        "--seeds",
+        "2",
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "4096",
+        "--envs",
+        "32",
+        "--retrain",
+        "1",
+        "--episodes",
+        "2",
+        "--executor",
+        "slurm",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.stdout.contains("| human | 2 |"), "{}", o.stdout);
+    for run in ["sdkre-seed1", "sdkre-seed2", "human-seed1", "human-seed2"] {
+        let subs = submissions(&out.join(run));
+        assert_eq!(subs.len(), 2, "{run}: every candidate a job: {subs:?}");
+    }
+    assert!(!out.join("lock").exists());
+}
