@@ -8,6 +8,7 @@ mod compare;
 mod compiler;
 mod embed;
 mod evolve;
+mod foreign;
 mod layout;
 mod llm_loop;
 mod llm_replies;

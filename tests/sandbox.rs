@@ -83,7 +83,8 @@ fn hostile(name: &str, limits: SandboxLimits) -> Result<sdkre::sandbox::RewardPl
             .unwrap_or_else(|e| panic!("{name}: {e}"))
             .wasm
     };
-    sandbox().load(&wasm, limits)
+    // The raw crates are trusted fixtures, loaded the way candidates are.
+    sandbox().load_as(&wasm, limits, sdkre::sandbox::Provenance::Sdkre)
 }
 
 fn expected(name: &str) -> String {

@@ -53,7 +53,7 @@ pub fn plugin_with(source: &str, task: &str, limits: SandboxLimits) -> RewardPlu
         .compile(source, &target(task))
         .unwrap_or_else(|e| panic!("compile: {e}"));
     sandbox()
-        .load(&c.wasm, limits)
+        .load_as(&c.wasm, limits, sdkre::sandbox::Provenance::Sdkre)
         .unwrap_or_else(|e| panic!("load: {e}"))
 }
 

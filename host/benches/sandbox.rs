@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use sdkre::compiler::{Compiler, Target};
 use sdkre::reward::{RewardFn, RewardOutput};
-use sdkre::sandbox::{Sandbox, SandboxLimits, SandboxOptions};
+use sdkre::sandbox::{Provenance, Sandbox, SandboxLimits, SandboxOptions};
 
 fn rows(task: &str, n: usize) -> Vec<f32> {
     sdkre_tasks::RandomRollout::new(task, n, 1)
@@ -37,7 +37,12 @@ fn reward_call(c: &mut Criterion) {
     for task in sdkre_tasks::names() {
         let src = sdkre::compiler::native::human::source(task).unwrap();
         let wasm = compiler.compile(src, &target(task)).unwrap().wasm;
-        let plugin = sandbox.load(&wasm, SandboxLimits::default()).unwrap();
+        // As sdkre's own compiled components run (no NaN canonicalisation), and as a foreign
+        // component of the same code would (canonicalised).
+        let plugin = sandbox
+            .load_as(&wasm, SandboxLimits::default(), Provenance::Sdkre)
+            .unwrap();
+        let foreign = sandbox.load(&wasm, SandboxLimits::default()).unwrap();
         let free = unlimited.load(&wasm, SandboxLimits::default()).unwrap();
         let naked = bare.load(&wasm, SandboxLimits::default()).unwrap();
         let mut g = c.benchmark_group(format!("reward call/{task}"));
@@ -52,6 +57,12 @@ fn reward_call(c: &mut Criterion) {
             g.bench_with_input(BenchmarkId::new("sandboxed", n), &n, |b, &n| {
                 b.iter(|| inst.compute(&obs, n, &mut out).unwrap())
             });
+            let mut inst = foreign.instance();
+            g.bench_with_input(
+                BenchmarkId::new("sandboxed as foreign (NaN canonicalised)", n),
+                &n,
+                |b, &n| b.iter(|| inst.compute(&obs, n, &mut out).unwrap()),
+            );
             let mut inst = naked.instance();
             g.bench_with_input(
                 BenchmarkId::new("sandboxed, no fuel, epoch or NaN canonicalisation", n),
@@ -177,7 +188,12 @@ fn compile_time(c: &mut Criterion) {
     });
     let wasm = compiler.compile(src, &t).unwrap().wasm;
     sandbox
-        .load_cached(&wasm, SandboxLimits::default(), cwasm_dir.path())
+        .load_cached(
+            &wasm,
+            SandboxLimits::default(),
+            Provenance::Sdkre,
+            cwasm_dir.path(),
+        )
         .unwrap();
     g.bench_function(
         "warm: cached source to loaded plugin (component + precompiled artefact)",
@@ -185,7 +201,12 @@ fn compile_time(c: &mut Criterion) {
             b.iter(|| {
                 let c = compiler.compile(src, &t).unwrap();
                 sandbox
-                    .load_cached(&c.wasm, SandboxLimits::default(), cwasm_dir.path())
+                    .load_cached(
+                        &c.wasm,
+                        SandboxLimits::default(),
+                        Provenance::Sdkre,
+                        cwasm_dir.path(),
+                    )
                     .unwrap()
             })
         },

@@ -213,6 +213,16 @@ impl Compiler {
         &self.cache
     }
 
+    /// Records in the cache (`own/SHA256`) that this compiler made `wasm` from validated source,
+    /// so a later load of the file knows its provenance ([`made_here`]).
+    fn mark_own(&self, wasm: &[u8]) {
+        let p = own_marker(&self.cache, wasm);
+        if !p.is_file() {
+            let _ = std::fs::create_dir_all(self.cache.join("own"));
+            let _ = crate::util::atomic::write(&p, b"");
+        }
+    }
+
     /// The key of a source compiled for a target.
     fn key(&self, source: &str, target: &Target) -> String {
         let flags = RUSTC_FLAGS.join(" ");
@@ -273,6 +283,7 @@ impl Compiler {
         if let (Ok(wasm), Ok(meta)) = (std::fs::read(&path), std::fs::read(&meta_path))
             && let Ok(meta) = serde_json::from_slice::<CacheMeta>(&meta)
         {
+            self.mark_own(&wasm);
             return Ok(Compiled {
                 wasm,
                 path,
@@ -296,6 +307,7 @@ impl Compiler {
         })
         .expect("meta serialises");
         crate::util::atomic::write(&meta_path, &meta).map_err(io)?;
+        self.mark_own(&wasm);
         Ok(Compiled {
             wasm,
             path,
@@ -321,5 +333,24 @@ impl fmt::Display for Target {
             self.task,
             &self.layout_hash[..12.min(self.layout_hash.len())]
         )
+    }
+}
+
+fn own_marker(cache: &Path, wasm: &[u8]) -> PathBuf {
+    cache.join("own").join(sha256_hex(&[wasm]))
+}
+
+/// Whether the compiler with cache directory `cache` made these component bytes from validated
+/// Rust source: their provenance ([`crate::sandbox::Provenance`]) when loaded from a file.
+pub fn made_here(cache: &Path, wasm: &[u8]) -> bool {
+    own_marker(cache, wasm).is_file()
+}
+
+/// The provenance of component bytes read from a file, by the default cache's record.
+pub fn provenance_of(wasm: &[u8]) -> crate::sandbox::Provenance {
+    if made_here(&default_cache_dir(), wasm) {
+        crate::sandbox::Provenance::Sdkre
+    } else {
+        crate::sandbox::Provenance::Foreign
     }
 }

@@ -233,7 +233,11 @@ impl Run {
         };
         res.times.decouple = t.elapsed().as_secs_f64();
         Ok(sandbox
-            .load(&compiled.wasm, cfg.limits.clone())
+            .load_as(
+                &compiled.wasm,
+                cfg.limits.clone(),
+                crate::sandbox::Provenance::Sdkre,
+            )
             .map(|plugin| Ready {
                 code,
                 decoupled,

@@ -23,6 +23,10 @@ pub trait RewardFn {
         n_envs: usize,
         out: &mut RewardOutput,
     ) -> Result<(), RewardError>;
+    /// Fuel the last call used, for rewards that run metered (sandboxed components).
+    fn last_fuel_used(&self) -> Option<u64> {
+        None
+    }
 }
 
 /// The result of one reward call, owned by the caller and reused across calls.

@@ -6,8 +6,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SandboxLimits {
-    /// Fuel (roughly, wasm instructions) granted per environment in a call.
+    /// Fuel (roughly, wasm instructions) granted per environment in a call, to components sdkre
+    /// compiled from validated Rust source.
     pub fuel_per_env: u64,
+    /// Fuel per environment for every other component (another toolchain's, or of unknown
+    /// origin): the larger of this and `fuel_per_env`.
+    pub foreign_fuel_per_env: u64,
     /// Fuel granted per call on top of the per-env budget (allocation, copying).
     pub fuel_per_call: u64,
     /// Largest linear memory of the component, in bytes.
@@ -23,10 +27,14 @@ pub struct SandboxLimits {
 impl Default for SandboxLimits {
     /// The built-in rewards use at most about 1,500 fuel per env (see BENCHMARKS.md), so 20,000
     /// leaves over 10x headroom; a runaway at 4,096 envs exhausts its ~82 M fuel in well under
-    /// 100 ms. 64 MiB holds the observation batch of 100k+ envs.
+    /// 100 ms. Interpreters compiled to wasm burn far more per env on the same formula (cart-pole's
+    /// human reward: Rust 137, QuickJS about 25,000, Python about 35,000, StarlingMonkey about
+    /// 167,000; BENCHMARKS.md), so foreign components get 250,000: 7x headroom for Python and
+    /// QuickJS. 64 MiB holds the observation batch of 100k+ envs.
     fn default() -> SandboxLimits {
         SandboxLimits {
             fuel_per_env: 20_000,
+            foreign_fuel_per_env: 250_000,
             fuel_per_call: 2_000_000,
             max_memory_bytes: 64 << 20,
             max_table_elements: 100_000,
@@ -37,6 +45,24 @@ impl Default for SandboxLimits {
 }
 
 impl SandboxLimits {
+    /// The limits a component of this provenance runs under: foreign components get
+    /// `max(fuel_per_env, foreign_fuel_per_env)` per env.
+    pub fn for_provenance(&self, p: super::Provenance) -> SandboxLimits {
+        match p {
+            super::Provenance::Sdkre => self.clone(),
+            super::Provenance::Foreign => SandboxLimits {
+                fuel_per_env: self.fuel_per_env.max(self.foreign_fuel_per_env),
+                ..self.clone()
+            },
+        }
+    }
+
+    /// Sets the fuel per env of every component, whatever its provenance (`--fuel`).
+    pub fn set_fuel(&mut self, per_env: u64) {
+        self.fuel_per_env = per_env;
+        self.foreign_fuel_per_env = per_env;
+    }
+
     /// The fuel budget of a call over `n_envs` environments.
     pub fn fuel_for(&self, n_envs: usize) -> u64 {
         self.fuel_per_call
@@ -58,5 +84,22 @@ mod tests {
             ..SandboxLimits::default()
         };
         assert_eq!(huge.fuel_for(3), u64::MAX);
+    }
+
+    #[test]
+    fn foreign_components_get_the_larger_budget_unless_fuel_is_set() {
+        use crate::sandbox::Provenance::{Foreign, Sdkre};
+        let l = SandboxLimits::default();
+        assert_eq!(l.for_provenance(Sdkre).fuel_per_env, 20_000);
+        assert_eq!(l.for_provenance(Foreign).fuel_per_env, 250_000);
+        let generous = SandboxLimits {
+            fuel_per_env: 1_000_000,
+            ..SandboxLimits::default()
+        };
+        assert_eq!(generous.for_provenance(Foreign).fuel_per_env, 1_000_000);
+        let mut set = SandboxLimits::default();
+        set.set_fuel(5);
+        assert_eq!(set.for_provenance(Foreign).fuel_per_env, 5);
+        assert_eq!(set.for_provenance(Sdkre).fuel_per_env, 5);
     }
 }

@@ -1,7 +1,8 @@
 //! The WebAssembly sandbox: the only part of sdkre that touches wasmtime.
 //!
-//! - [`Sandbox`] owns the one `Engine` (fuel metering, epoch interruption, NaN canonicalisation,
-//!   no relaxed SIMD), the linker, and an epoch ticker thread that is the wall-clock backstop.
+//! - [`Sandbox`] owns the engines (fuel metering, epoch interruption, no relaxed SIMD; NaN
+//!   canonicalisation for foreign components only, see [`Provenance`]), their linkers, and
+//!   epoch ticker threads that are the wall-clock backstop.
 //! - [`RewardPlugin`] is a compiled, checked reward component: cheap to clone and to share between
 //!   threads. Loading checks the component's imports against an allow-list (only `wasi:io` and
 //!   `wasi:cli`, linked with nothing granted; `link.rs`), its exports against the `reward` world,
@@ -37,6 +38,27 @@ pub use link::ALLOWED_IMPORTS;
 pub use reward_plugin::{PluginInfo, RewardInstance, RewardPlugin};
 pub use unit_plugin::{UnitInstance, UnitPlugin, UnitPluginInfo};
 
+/// Where a component came from. Its default fuel follows it ([`SandboxLimits::for_provenance`])
+/// and every plugin records it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Provenance {
+    /// Compiled by sdkre's compiler from validated Rust source (in this process, or recorded in
+    /// the compiler cache as made there).
+    Sdkre,
+    /// Anything else: another toolchain's component, or bytes of unknown origin.
+    Foreign,
+}
+
+impl std::fmt::Display for Provenance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Provenance::Sdkre => "compiled by sdkre from validated Rust source",
+            Provenance::Foreign => "foreign (not compiled by sdkre)",
+        })
+    }
+}
+
 /// How the engine is configured; part of every precompiled artefact's cache key.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SandboxOptions {
@@ -44,8 +66,9 @@ pub struct SandboxOptions {
     pub fuel: bool,
     /// Interrupt calls at the wall-clock deadline.
     pub epoch: bool,
-    /// Canonicalise NaNs produced by float operations, so no computation can observe
-    /// platform-dependent NaN bits. Off only for benchmarks (to measure its cost).
+    /// Canonicalise NaNs produced by float operations in foreign components, so no computation
+    /// can observe platform-dependent NaN bits. Components sdkre compiled run without it: the
+    /// validator refuses every way to observe those bits (`nan-bits`). Off only for benchmarks.
     pub nan_canonicalization: bool,
 }
 
@@ -80,10 +103,14 @@ struct Inner {
     _ticker: Option<Ticker>,
 }
 
-/// The process's reward sandbox: one engine, one linker, one epoch ticker. Cheap to clone.
+/// The process's reward sandbox: an engine, a linker and an epoch ticker for foreign components,
+/// and a second set without NaN canonicalisation for the components sdkre compiled
+/// ([`Provenance`]). Cheap to clone.
 #[derive(Clone)]
 pub struct Sandbox {
     inner: Arc<Inner>,
+    /// The engine of [`Provenance::Sdkre`] components, when it differs from `inner`'s.
+    exact: Option<Arc<Inner>>,
 }
 
 impl std::fmt::Debug for Sandbox {
@@ -102,6 +129,36 @@ impl Sandbox {
 
     /// A sandbox with the given engine options.
     pub fn with_options(options: SandboxOptions) -> Result<Sandbox, RewardError> {
+        let exact = options
+            .nan_canonicalization
+            .then(|| {
+                Self::engine(SandboxOptions {
+                    nan_canonicalization: false,
+                    ..options
+                })
+            })
+            .transpose()?;
+        Ok(Sandbox {
+            inner: Self::engine(options)?,
+            exact,
+        })
+    }
+
+    /// The sandbox a component of this provenance is compiled and run in.
+    fn for_provenance(&self, p: Provenance) -> Sandbox {
+        let inner = match (p, &self.exact) {
+            (Provenance::Sdkre, Some(exact)) => exact.clone(),
+            _ => self.inner.clone(),
+        };
+        Sandbox { inner, exact: None }
+    }
+
+    /// Whether components of this sandbox's engine run with NaN canonicalisation.
+    pub(crate) fn canonicalises_nans(&self) -> bool {
+        self.inner.options.nan_canonicalization
+    }
+
+    fn engine(options: SandboxOptions) -> Result<Arc<Inner>, RewardError> {
         let mut cfg = Config::new();
         cfg.consume_fuel(options.fuel)
             .epoch_interruption(options.epoch)
@@ -133,14 +190,12 @@ impl Sandbox {
                 handle: Some(handle),
             }
         });
-        Ok(Sandbox {
-            inner: Arc::new(Inner {
-                engine,
-                linker,
-                options,
-                _ticker: ticker,
-            }),
-        })
+        Ok(Arc::new(Inner {
+            engine,
+            linker,
+            options,
+            _ticker: ticker,
+        }))
     }
 
     /// The engine options.
@@ -175,10 +230,22 @@ impl Sandbox {
             .collect())
     }
 
-    /// Loads a reward component from its bytes.
+    /// Loads a reward component from its bytes, as a foreign one (see [`Sandbox::load_as`]).
     pub fn load(&self, bytes: &[u8], limits: SandboxLimits) -> Result<RewardPlugin, RewardError> {
-        let component = self.compile(bytes)?;
-        RewardPlugin::new(self.clone(), component, limits)
+        self.load_as(bytes, limits, Provenance::Foreign)
+    }
+
+    /// Loads a reward component from its bytes, of a known provenance: [`Provenance::Sdkre`]
+    /// only for what sdkre's compiler produced.
+    pub fn load_as(
+        &self,
+        bytes: &[u8],
+        limits: SandboxLimits,
+        provenance: Provenance,
+    ) -> Result<RewardPlugin, RewardError> {
+        let s = self.for_provenance(provenance);
+        let component = s.compile(bytes)?;
+        RewardPlugin::new(s, component, limits, provenance)
     }
 
     /// Loads a reward component from a `.wasm` file.
@@ -198,9 +265,11 @@ impl Sandbox {
         &self,
         bytes: &[u8],
         limits: SandboxLimits,
+        provenance: Provenance,
         cache_dir: &Path,
     ) -> Result<RewardPlugin, RewardError> {
-        let key = crate::util::hash::sha256_hex(&[bytes, self.fingerprint().as_bytes()]);
+        let s = self.for_provenance(provenance);
+        let key = crate::util::hash::sha256_hex(&[bytes, s.fingerprint().as_bytes()]);
         let path = cache_dir.join(format!("{key}.cwasm"));
         if path.is_file() {
             // SAFETY: the artefact was written by `Component::serialize` of an engine with the same
@@ -208,15 +277,15 @@ impl Sandbox {
             // into sdkre's own cache directory, by an atomic rename, and is never modified in place.
             // wasmtime additionally checks its version and configuration header.
             #[allow(unsafe_code)]
-            let loaded = unsafe { Component::deserialize_file(&self.inner.engine, &path) };
+            let loaded = unsafe { Component::deserialize_file(&s.inner.engine, &path) };
             if let Ok(component) = loaded {
-                return RewardPlugin::new(self.clone(), component, limits);
+                return RewardPlugin::new(s, component, limits, provenance);
             }
         }
-        let component = self.compile(bytes)?;
+        let component = s.compile(bytes)?;
         if let Ok(serialized) = component.serialize() {
             let _ = crate::util::atomic::write(&path, &serialized);
         }
-        RewardPlugin::new(self.clone(), component, limits)
+        RewardPlugin::new(s, component, limits, provenance)
     }
 }

@@ -35,6 +35,7 @@ pub struct RewardPlugin {
     pre: bindings::RewardPre<HostState>,
     info: Arc<PluginInfo>,
     limits: SandboxLimits,
+    provenance: super::Provenance,
 }
 
 impl std::fmt::Debug for RewardPlugin {
@@ -42,6 +43,7 @@ impl std::fmt::Debug for RewardPlugin {
         f.debug_struct("RewardPlugin")
             .field("info", &self.info)
             .field("limits", &self.limits)
+            .field("provenance", &self.provenance)
             .finish()
     }
 }
@@ -51,6 +53,7 @@ impl RewardPlugin {
         sandbox: Sandbox,
         component: Component,
         limits: SandboxLimits,
+        provenance: super::Provenance,
     ) -> Result<RewardPlugin, RewardError> {
         let pre = link::<bindings::Reward>(&sandbox, &component)?;
         let mut plugin = RewardPlugin {
@@ -62,7 +65,8 @@ impl RewardPlugin {
                 row_width: 0,
                 units: Vec::new(),
             }),
-            limits,
+            limits: limits.for_provenance(provenance),
+            provenance,
         };
         let mut live = plugin.instantiate()?;
         let fuel = plugin.limits.fuel_per_call;
@@ -92,10 +96,20 @@ impl RewardPlugin {
         &self.limits
     }
 
-    /// A copy of this plugin with other limits.
+    /// Where the component came from.
+    pub fn provenance(&self) -> super::Provenance {
+        self.provenance
+    }
+
+    /// Whether it runs with NaN canonicalisation (foreign components do).
+    pub fn nan_canonicalized(&self) -> bool {
+        self.sandbox.canonicalises_nans()
+    }
+
+    /// A copy of this plugin with other limits (adjusted for its provenance).
     pub fn with_limits(&self, limits: SandboxLimits) -> RewardPlugin {
         RewardPlugin {
-            limits,
+            limits: limits.for_provenance(self.provenance),
             ..self.clone()
         }
     }
@@ -172,6 +186,10 @@ impl RewardInstance {
 impl RewardFn for RewardInstance {
     fn units(&self) -> &[String] {
         &self.plugin.info.units
+    }
+
+    fn last_fuel_used(&self) -> Option<u64> {
+        Some(self.last_fuel_used)
     }
 
     fn row_width(&self) -> usize {

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use crate::compiler::{CompileError, Compiler, Target};
 use crate::reward::{RewardError, RewardFn};
-use crate::sandbox::{RewardPlugin, Sandbox, SandboxLimits};
+use crate::sandbox::{Provenance, RewardPlugin, Sandbox, SandboxLimits};
 
 /// Why a reward could not be opened.
 #[derive(Debug, thiserror::Error)]
@@ -108,31 +108,35 @@ pub fn open_reward(
         }
         return Ok(Opened::Composed(c));
     }
-    let wasm = if what == "human" {
+    let (wasm, provenance) = if what == "human" {
         let src = crate::compiler::native::human::source(task)
             .ok_or_else(|| OpenError::Input(format!("no human reward for `{task}`")))?;
-        compiler()?.compile(src, &target)?.wasm
+        (compiler()?.compile(src, &target)?.wasm, Provenance::Sdkre)
     } else {
         let path = Path::new(what);
         let bytes = std::fs::read(path)
             .map_err(|e| OpenError::Input(format!("cannot read {what}: {e}")))?;
         if bytes.starts_with(b"\0asm") {
-            bytes
+            let p = crate::compiler::provenance_of(&bytes);
+            (bytes, p)
         } else {
             let text = String::from_utf8(bytes).map_err(|_| {
                 OpenError::Input(format!(
                     "{what} is neither a wasm component nor UTF-8 reward source"
                 ))
             })?;
-            compiler()?.compile_text(&text, &target)?.wasm
+            (
+                compiler()?.compile_text(&text, &target)?.wasm,
+                Provenance::Sdkre,
+            )
         }
     };
     // Any component, sdkre's or another toolchain's, is compiled to machine code once per engine
     // and reused from the cache (an 18 MB Python component takes seconds to compile).
     let cwasm = crate::compiler::sdk::default_cache_dir().join("cwasm");
     let plugin = match std::fs::create_dir_all(&cwasm) {
-        Ok(()) => sandbox.load_cached(&wasm, limits, &cwasm)?,
-        Err(_) => sandbox.load(&wasm, limits)?,
+        Ok(()) => sandbox.load_cached(&wasm, limits, provenance, &cwasm)?,
+        Err(_) => sandbox.load_as(&wasm, limits, provenance)?,
     };
     let layout = spec.layout();
     plugin.check_layout(&spec.name, &layout.hash, layout.row_width)?;

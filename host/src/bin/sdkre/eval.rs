@@ -46,10 +46,19 @@ pub fn run(a: EvalArgs) -> Outcome {
     }
     let mut limits = SandboxLimits::default();
     if let Some(f) = a.fuel {
-        limits.fuel_per_env = f;
+        limits.set_fuel(f);
     }
     let (opened, _sandbox) = open_reward(&a.reward, &a.task, a.native, limits)?;
     let units = opened.units();
+    // What the component is, and so the fuel it runs with.
+    let runs_as = match &opened {
+        sdkre::share::Opened::Plugin(p) => Some((
+            p.provenance(),
+            p.limits().fuel_per_env,
+            p.nan_canonicalized(),
+        )),
+        _ => None,
+    };
     let mut reward = opened.into_fn();
     let mut roll = sdkre_tasks::RandomRollout::new(&a.task, a.envs, a.seed)
         .map_err(super::common::task_failure)?;
@@ -57,6 +66,7 @@ pub fn run(a: EvalArgs) -> Outcome {
     let mut stats: Vec<(f64, f64, f64)> =
         vec![(0.0, f64::INFINITY, f64::NEG_INFINITY); units.len() + 1];
     let mut call_time = 0.0;
+    let mut fuel = 0u64;
     for step in 0..a.steps {
         let sr = roll.step().map_err(|e| Failure::work("task", e))?;
         let t = Instant::now();
@@ -64,6 +74,7 @@ pub fn run(a: EvalArgs) -> Outcome {
             .compute(&sr.rows, a.envs, &mut out)
             .map_err(|e| Failure::work(e.category(), format!("step {step}: {e}")))?;
         call_time += t.elapsed().as_secs_f64();
+        fuel += reward.last_fuel_used().unwrap_or(0);
         for (u, s) in stats.iter_mut().enumerate() {
             let vals = if u == 0 {
                 &out.total[..]
@@ -93,14 +104,26 @@ pub fn run(a: EvalArgs) -> Outcome {
                 )
             })
             .collect();
-        print_json(
-            &json!({"task": a.task, "envs": a.envs, "steps": a.steps, "per_call_us": per_call_us, "values": m}),
-        );
+        let mut v = json!({"task": a.task, "envs": a.envs, "steps": a.steps, "per_call_us": per_call_us, "values": m});
+        if let Some((p, budget, nan)) = runs_as {
+            v["provenance"] = json!(p);
+            v["fuel_per_env"] = json!(budget);
+            v["nan_canonicalization"] = json!(nan);
+            v["fuel_used_per_env"] = json!(fuel as f64 / samples);
+        }
+        print_json(&v);
     } else {
         println!(
             "{} calls x {} envs of {} ({:.1} us per call)",
             a.steps, a.envs, a.task, per_call_us
         );
+        if let Some((p, budget, nan)) = runs_as {
+            println!(
+                "component: {p}; fuel {budget} per env; NaN canonicalisation {}",
+                if nan { "on" } else { "off" }
+            );
+            println!("fuel used: {:.0} per env per call", fuel as f64 / samples);
+        }
         println!("{:<24} {:>12} {:>12} {:>12}", "unit", "mean", "min", "max");
         for (n, s) in names.iter().zip(&stats) {
             println!(

@@ -14,9 +14,10 @@
 //! do not parse in that shape are refused.
 //!
 //! Files: `paths.rs` (items, paths and `use`), `macros.rs` (the macro allow-list and the shapes
-//! of their arguments), `signature.rs` (the entry point).
+//! of their arguments), `signature.rs` (the entry point), `nan.rs` (what would observe NaN bits).
 
 mod macros;
+mod nan;
 mod paths;
 mod signature;
 #[cfg(test)]
@@ -30,6 +31,7 @@ use syn::spanned::Spanned;
 use syn::visit::Visit;
 
 pub use macros::ALLOWED_MACROS;
+pub use nan::NAN_BITS;
 
 /// Largest reward source accepted, in bytes.
 pub const MAX_SOURCE_BYTES: usize = 64 * 1024;
@@ -304,7 +306,15 @@ impl<'ast> Visit<'ast> for Checker {
 
     fn visit_path(&mut self, path: &'ast syn::Path) {
         self.check_path(path);
+        if let Some(last) = path.segments.last() {
+            self.check_nan_bits(&last.ident);
+        }
         syn::visit::visit_path(self, path);
+    }
+
+    fn visit_expr_method_call(&mut self, m: &'ast syn::ExprMethodCall) {
+        self.check_nan_bits(&m.method);
+        syn::visit::visit_expr_method_call(self, m);
     }
 
     fn visit_lit_str(&mut self, _lit: &'ast syn::LitStr) {}

@@ -194,3 +194,33 @@ fn too_many_units_are_refused() {
     );
     assert_eq!(rules(&src), vec!["rew-dict"]);
 }
+
+#[test]
+fn every_way_to_observe_nan_bits_is_refused() {
+    // As a method, by path, as a function value, inside an allowed macro, and on f64.
+    for name in NAN_BITS {
+        for body in [
+            format!("let b = o.pole_angle.{name}(1.0);"),
+            format!("let b = f32::{name}(o.pole_angle);"),
+            format!("let v: Vec<u32> = vec![o.pole_angle].into_iter().map(f32::{name}).collect();"),
+            format!("assert!(o.pole_angle.{name}() != 0, \"x\");"),
+            format!("let b = (o.pole_angle as f64).{name}();"),
+        ] {
+            assert_eq!(rules(&wrap(&body)), vec!["nan-bits"], "{body}");
+        }
+    }
+    // What behaves the same for every NaN stays allowed.
+    let ok = wrap(
+        "let x = o.pole_angle; let y = x.signum() + x.abs().max(0.0).min(1.0) + (x as i32) as f32; \
+         let z = if x.is_nan() || x.is_finite() { 1.0 } else { 0.0 } + y + z_of(x); \
+         let s = format!(\"{x:?}\"); assert!(s.len() < 100, \"s\");",
+    )
+    .replace("z_of(x)", "0.0");
+    assert_eq!(rules(&ok), Vec::<&str>::new(), "{ok}");
+    let e = validate(&wrap("let b = o.pole_angle.to_bits();")).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("`to_bits` reads or sets a float's bits or sign"),
+        "{e}"
+    );
+}
