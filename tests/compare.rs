@@ -105,3 +105,37 @@ fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
         bad.stderr
     );
 }
+
+#[test]
+fn a_comparison_under_a_relative_directory_finds_its_best_rewards() {
+    let d = tmp();
+    let o = crate::util::sdkre()
+        .current_dir(d.path())
+        .args([
+            "compare",
+            "--task",
+            "cart-pole",
+            "--modes",
+            "sdkre",
+            "--seeds",
+            "1",
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--train-steps",
+            "4096",
+            "--envs",
+            "32",
+            "--retrain",
+            "1",
+            "--episodes",
+            "1",
+            "--out",
+            "runs/cmp",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(d.path().join("runs/cmp/table.md").exists());
+}

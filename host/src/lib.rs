@@ -49,12 +49,14 @@
 //! | [`proposers`] | where candidates come from: the offline proposer, the LLM client, prompts |
 //! | [`evolve`] | the SD-KRE loop as named stages, its run directory and resume |
 //! | [`share`] | rewards as they travel: opening any reward, unit plugins, compositions |
+//! | [`report`] | run and comparison directories as an HTML page with plots |
 //! | [`util`] | atomic file writes, hashing, a comment-aware source scanner, config files |
 
 pub mod compiler;
 pub mod core;
 pub mod evolve;
 pub mod proposers;
+pub mod report;
 pub mod reward;
 pub mod sandbox;
 pub mod share;

@@ -263,10 +263,12 @@ fn final_figure(
     let Some(best) = &summary.best_reward else {
         return Ok(None);
     };
+    // A relative path in the summary is relative to where the run was started; the file is
+    // always the run directory's own copy.
     let best = if best.is_absolute() {
         best.clone()
     } else {
-        dir.join(best)
+        dir.join(best.file_name().unwrap_or_default())
     };
     let seeds = compare::retrain_seeds(config.seed, cfg.retrain);
     let mut tps = Vec::new();

@@ -13,6 +13,7 @@ mod evolve;
 mod kb;
 mod llm;
 mod play;
+mod report;
 mod score;
 mod task;
 mod train;
@@ -59,6 +60,9 @@ enum Command {
     /// Compare methods and ablations on a task: every mode x seed an evolve run, each run's best
     /// reward retrained with fresh seeds, a table with Welch's t-tests against SD-KRE.
     Compare(compare::CompareArgs),
+    /// Write a run's or comparison's report: an HTML page with plots (SVG and PNG), the unit
+    /// table, stage times and, for comparisons, the table with t-tests.
+    Report(report::ReportArgs),
     /// Compose a reward from unit plugins (`kb export-unit`), usable wherever a reward is.
     Compose(compose::ComposeArgs),
     /// Check the configured language-model endpoint.
@@ -116,6 +120,7 @@ fn run(command: Command) -> Outcome {
         Command::Play(a) => play::run(a),
         Command::Evolve(a) => evolve::run(a),
         Command::Compare(a) => compare::run(a),
+        Command::Report(a) => report::run(a),
         Command::Compose(a) => compose::run(a),
         Command::Llm(c) => llm::run(c),
         Command::Candidate(a) => candidate::run(a),
