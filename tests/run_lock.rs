@@ -41,7 +41,8 @@ pub fn results(dir: &Path, samples: u32) -> usize {
         .count()
 }
 
-fn signal(child: &Child, sig: &str) {
+/// Sends `sig` (`-INT`, `-KILL`) to a child.
+pub fn signal(child: &Child, sig: &str) {
     let st = std::process::Command::new("kill")
         .args([sig, &child.id().to_string()])
         .status()

@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::run_lock::{holder_pid, results, spawn, wait_for};
+use crate::run_lock::{holder_pid, results, signal, spawn, wait_for};
 use crate::util::{ok, run, tmp};
 
 fn json(p: &Path) -> serde_json::Value {
@@ -145,13 +145,7 @@ fn kill_9_of_evolve_then_resume_reattaches_to_its_jobs_and_trains_nothing_twice(
     assert_eq!(busy.code, 1);
     assert!(busy.stderr.contains("error[busy]"), "{}", busy.stderr);
 
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&child, "-KILL");
     child.wait().unwrap();
     let ids = (job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap());
     let resumed = ok(&["evolve", "--resume", dir_s]);
@@ -191,13 +185,7 @@ fn ctrl_c_cancels_the_runs_jobs_and_a_resume_submits_them_again() {
         job_id(&dir, 0).is_some() && job_id(&dir, 1).is_some()
     });
     let ids = [job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap()];
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&child, "-INT");
     let st = child.wait().unwrap();
     let log = std::fs::read_to_string(d.path().join("log")).unwrap();
     assert_eq!(st.code(), Some(1), "{log}");
@@ -232,13 +220,7 @@ fn ctrl_c_cancels_the_runs_jobs_and_a_resume_submits_them_again() {
     let new = [job_id(&dir, 0).unwrap(), job_id(&dir, 1).unwrap()];
     assert_ne!(new, ids);
     assert_eq!(submissions(&dir).len(), 4);
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &again.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(&again, "-INT");
     assert_eq!(again.wait().unwrap().code(), Some(1));
 }
 
