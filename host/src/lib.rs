@@ -50,12 +50,14 @@
 //! | [`evolve`] | the SD-KRE loop as named stages, its run directory and resume |
 //! | [`share`] | rewards as they travel: opening any reward, unit plugins, compositions |
 //! | [`report`] | run and comparison directories as an HTML page with plots |
+//! | [`render`] | a trained policy's episode drawn from the task's shapes into an animated GIF |
 //! | [`util`] | atomic file writes, hashing, a comment-aware source scanner, config files |
 
 pub mod compiler;
 pub mod core;
 pub mod evolve;
 pub mod proposers;
+pub mod render;
 pub mod report;
 pub mod reward;
 pub mod sandbox;

@@ -17,6 +17,7 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
 use crate::vec_env::{BuiltIn, Env, EnvRng};
@@ -259,6 +260,27 @@ impl Env for BallBalance {
             && b.linvel().is_finite()
             && b.angvel().is_finite()
             && !self.world.quarantined()
+    }
+
+    fn scene(&self) -> Scene {
+        // The legs stand on the ground (not simulated: the tray is kinematic).
+        let mut s = Scene {
+            focus: [0.0, 0.0, NOMINAL_HEIGHT],
+            floor: Some(0.0),
+            ..Scene::default()
+        };
+        s.add_colliders(&self.world);
+        for i in 0..3 {
+            let a = leg_angle(i);
+            let (x, y) = (LEG_RADIUS * a.cos(), LEG_RADIUS * a.sin());
+            let tip = Vector::new(x, y, NOMINAL_HEIGHT + self.legs[i] - TRAY_THICKNESS);
+            s.add(
+                Solid::Rod(Vector::new(x, y, 0.0), tip, 0.012),
+                &Pose::IDENTITY,
+                Tint::Fixed,
+            );
+        }
+        s
     }
 }
 

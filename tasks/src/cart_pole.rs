@@ -13,6 +13,7 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
 use crate::vec_env::{BuiltIn, Env, EnvRng};
@@ -32,6 +33,7 @@ const CART_MASS: f32 = 1.0;
 pub struct CartPole {
     world: World,
     cart: RigidBodyHandle,
+    pole: RigidBodyHandle,
     pole_joint: MultibodyJointHandle,
     state: [f32; 4],
 }
@@ -124,6 +126,7 @@ impl BuiltIn for CartPole {
         CartPole {
             world,
             cart,
+            pole,
             pole_joint,
             state: [0.0; 4],
         }
@@ -161,6 +164,34 @@ impl Env for CartPole {
 
     fn healthy(&self) -> bool {
         self.state.iter().all(|v| v.is_finite()) && !self.world.quarantined()
+    }
+
+    fn scene(&self) -> Scene {
+        let mut s = Scene {
+            focus: [0.0, 0.0, POLE_LENGTH / 2.0],
+            ..Scene::default()
+        };
+        let rail = Pose::from_translation(Vector::new(0.0, 0.0, -0.12));
+        s.add(
+            Solid::Box(Vector::new(POSITION_LIMIT + 0.25, 0.02, 0.02)),
+            &rail,
+            Tint::Fixed,
+        );
+        let bodies = &self.world.sets.bodies;
+        s.add(
+            Solid::Box(Vector::new(0.25, 0.15, 0.1)),
+            bodies[self.cart].position(),
+            Tint::Body(0),
+        );
+        // The pole's frame is at the hinge; the rod runs along its z.
+        let rod = *bodies[self.pole].position()
+            * Pose::from_translation(Vector::new(0.0, 0.0, POLE_LENGTH / 2.0));
+        s.add(
+            Solid::Capsule(POLE_LENGTH / 2.0, 0.025),
+            &rod,
+            Tint::Body(1),
+        );
+        s
     }
 }
 

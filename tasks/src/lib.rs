@@ -13,12 +13,14 @@ pub mod ball_balance;
 pub mod cart_pole;
 pub mod quadcopter;
 pub mod robot;
+pub mod scene;
 pub mod spec;
 pub mod tps;
 pub mod vec_env;
 pub mod world;
 
 pub use robot::TaskFileError;
+pub use scene::Scene;
 pub use spec::{Field, FieldKind, Layout, PlacedField, TaskSpec, Text};
 pub use tps::{TpsAgg, TpsTracker};
 pub use vec_env::{BuiltIn, Env, EnvRng, VecTask};
@@ -107,6 +109,8 @@ pub trait Task: Send {
     fn tps(&self) -> f64;
     /// Counters.
     fn stats(&self) -> TaskStats;
+    /// What environment `env` looks like now (for rendering a rollout).
+    fn scene(&self, env: usize) -> scene::Scene;
 }
 
 /// A task ready to be built: its spec, what its file says besides, and how to make batches.

@@ -17,6 +17,7 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
 use crate::vec_env::{BuiltIn, Env, EnvRng};
@@ -34,10 +35,17 @@ const SERVO_STIFFNESS: f32 = 20000.0;
 const SERVO_DAMPING: f32 = 300.0;
 const DT: f32 = 0.02;
 
+/// The horizontal direction of arm `i` (an X layout).
+fn arm_dir(i: usize) -> Vector {
+    let a = std::f32::consts::FRAC_PI_4 + i as f32 * std::f32::consts::FRAC_PI_2;
+    Vector::new(a.cos(), a.sin(), 0.0)
+}
+
 /// One quadcopter environment.
 pub struct Quadcopter {
     world: World,
     chassis: RigidBodyHandle,
+    arms: [RigidBodyHandle; 4],
     rotors: [RigidBodyHandle; 4],
     /// Joint handles: 4 arm-pitch joints then 4 rotor-roll joints.
     joints: [MultibodyJointHandle; 8],
@@ -134,10 +142,7 @@ impl BuiltIn for Quadcopter {
                 .motor_position(0.0, SERVO_STIFFNESS, SERVO_DAMPING)
                 .contacts_enabled(false)
         };
-        let dirs: [Vector; 4] = std::array::from_fn(|i| {
-            let a = std::f32::consts::FRAC_PI_4 + i as f32 * std::f32::consts::FRAC_PI_2;
-            Vector::new(a.cos(), a.sin(), 0.0)
-        });
+        let dirs: [Vector; 4] = std::array::from_fn(arm_dir);
         let mut arms = Vec::new();
         let mut pitch = Vec::new();
         for dir in dirs {
@@ -195,6 +200,7 @@ impl BuiltIn for Quadcopter {
         let mut q = Quadcopter {
             world: World::new(sets, params),
             chassis,
+            arms: [arms[0], arms[1], arms[2], arms[3]],
             rotors,
             joints,
             coords: [0.0; 14],
@@ -267,6 +273,41 @@ impl Env for Quadcopter {
             && b.translation().is_finite()
             && b.linvel().is_finite()
             && !self.world.quarantined()
+    }
+
+    fn scene(&self) -> Scene {
+        // No ground collider, but episodes end near the ground: draw it as a reference.
+        let mut s = Scene {
+            focus: TARGET,
+            floor: Some(0.0),
+            ..Scene::default()
+        };
+        s.add(
+            Solid::Ball(0.03),
+            &Pose::from_translation(Vector::from(TARGET)),
+            Tint::Marker,
+        );
+        let bodies = &self.world.sets.bodies;
+        s.add(
+            Solid::Box(Vector::new(ARM_ROOT, ARM_ROOT, 0.015)),
+            bodies[self.chassis].position(),
+            Tint::Body(0),
+        );
+        // Arm and rotor frames start aligned with the world, at the arm's root and tip.
+        for i in 0..4 {
+            let dir = arm_dir(i);
+            s.add(
+                Solid::Rod(Vector::ZERO, dir * ARM_LENGTH, 0.008),
+                bodies[self.arms[i]].position(),
+                Tint::Body(1),
+            );
+            s.add(
+                Solid::Cylinder(0.004, 0.045),
+                bodies[self.rotors[i]].position(),
+                Tint::Body(2),
+            );
+        }
+        s
     }
 }
 

@@ -9,6 +9,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use crate::scene::Scene;
 use crate::spec::TaskSpec;
 use crate::tps::{TpsAgg, TpsTracker};
 use crate::{Done, StepResult, Task, TaskError, TaskStats};
@@ -31,6 +32,8 @@ pub trait Env: Send + Sized {
     fn perf(&self) -> f64;
     /// Whether the physical state is finite and the physics engine saw nothing non-finite.
     fn healthy(&self) -> bool;
+    /// What the environment looks like now.
+    fn scene(&self) -> Scene;
 }
 
 /// A task written in Rust: its spec, TPS rule and constructor need no data.
@@ -306,5 +309,9 @@ impl<E: Env> Task for VecTask<E> {
             episodes: self.tracker.total(),
             blowups: self.blowups,
         }
+    }
+
+    fn scene(&self, env: usize) -> Scene {
+        self.slots[env].env.scene()
     }
 }

@@ -89,6 +89,8 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Write a checkpoint every this many iterations (and always at the end).
     pub checkpoint_every: u32,
+    /// Also write the log as TensorBoard event files (`DIR/tb/`) when the run has a directory.
+    pub tensorboard: bool,
     /// PPO hyper-parameters.
     pub ppo: PpoConfig,
 }
@@ -102,6 +104,7 @@ impl Default for TrainConfig {
             seed: 0,
             threads: 1,
             checkpoint_every: 10,
+            tensorboard: true,
             ppo: PpoConfig::default(),
         }
     }

@@ -9,8 +9,9 @@
 //! Defaults follow the SD-KRE paper's Table 3.
 //!
 //! One iteration, as [`train`] reads: collect a rollout (`rollout.rs`) → advantages (`gae.rs`)
-//! → minibatch epochs (`update.rs`) → a log row (`log.rs`) and, now and then, a checkpoint of
-//! the policy (`policy.rs`). Settings are in `config.rs`; the networks in `nn.rs` and `norm.rs`.
+//! → minibatch epochs (`update.rs`) → a log row (`log.rs`, and TensorBoard's event files in
+//! `tensorboard.rs`) and, now and then, a checkpoint of the policy (`policy.rs`). Settings are
+//! in `config.rs`; the networks in `nn.rs` and `norm.rs`.
 
 mod config;
 mod gae;
@@ -20,6 +21,7 @@ pub mod norm;
 mod policy;
 pub mod resume;
 mod rollout;
+pub mod tensorboard;
 mod update;
 
 use std::io::Write;
@@ -196,6 +198,10 @@ fn run(
             policy.iteration
         }
     };
+    let mut events = match files {
+        Some(f) if cfg.tensorboard => Some(tensorboard::Events::start(&f.dir, &report_log)?),
+        _ => None,
+    };
     let mut env_steps = policy.env_steps;
 
     for iteration in done + 1..=iterations {
@@ -274,6 +280,9 @@ fn run(
             writeln!(file, "{line}")
                 .and_then(|_| file.flush())
                 .map_err(|e| RunFiles::io(e, &f.dir.join("log.jsonl")))?;
+            if let Some(ev) = events.as_mut() {
+                ev.write(&row)?;
+            }
             if iteration % cfg.checkpoint_every.max(1) as u64 == 0 || iteration == iterations {
                 f.checkpoint_state(&state_of(&policy, &optimiser, &collector, &rng))?;
             }
@@ -314,7 +323,7 @@ fn sorted(names: &[String]) -> Vec<String> {
 
 impl Policy {
     /// A freshly initialised policy for `cfg`: actor then critic drawn from `rng`.
-    fn new(cfg: &TrainConfig, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Policy {
+    pub(crate) fn new(cfg: &TrainConfig, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Policy {
         let p = &cfg.ppo;
         let mut sizes = vec![od];
         sizes.extend(&p.hidden);
@@ -513,6 +522,17 @@ mod tests {
             .map(|r| r.iteration)
             .collect();
         assert_eq!(its, vec![1, 2, 3, 4, 5, 6]);
+        let (_, events) = tensorboard::read::scalars(&tensorboard::read::only_file(dir.path()));
+        let steps: Vec<i64> = events
+            .iter()
+            .filter(|(t, _, _)| t == "charts/tps")
+            .map(|(_, s, _)| *s)
+            .collect();
+        assert_eq!(
+            steps,
+            vec![256, 512, 768, 1024, 1280, 1536],
+            "TensorBoard holds every iteration once, the ones retrained after the crash too"
+        );
         let end = resume::open(dir.path()).unwrap();
         assert_eq!(end.iteration(), 6);
         assert_eq!(

@@ -18,6 +18,7 @@ use std::sync::Arc;
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use crate::scene::Scene;
 use crate::spec::{Field, FieldKind, TaskSpec};
 use crate::tps::TpsAgg;
 use crate::vec_env::{Env, EnvRng};
@@ -558,6 +559,18 @@ impl Env for Robot {
                 let b = &self.world.sets.bodies[*h];
                 b.translation().is_finite() && b.linvel().length() <= cap
             })
+    }
+
+    fn scene(&self) -> Scene {
+        let mut s = Scene {
+            focus: self.world.sets.bodies[self.def.template.root]
+                .translation()
+                .to_array(),
+            follow: true,
+            ..Scene::default()
+        };
+        s.add_colliders(&self.world);
+        s
     }
 }
 

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use super::common::{Failure, Outcome, print_json};
+use sdkre::render::{self, GifOptions};
 use sdkre::trainer::{self, Policy};
 
 /// Arguments of `sdkre play`.
@@ -19,14 +20,73 @@ pub struct PlayArgs {
     /// Seed of the initial states.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Draw one episode into this animated GIF instead (from a camera at a fixed angle, with the
+    /// task's own shapes).
+    #[arg(long, value_name = "OUT.gif")]
+    gif: Option<PathBuf>,
+    /// Most frames of the GIF.
+    #[arg(long, default_value_t = 300, requires = "gif")]
+    frames: usize,
+    /// Control steps between frames (default: about 25 frames per second of simulated time).
+    #[arg(long, requires = "gif")]
+    every: Option<usize>,
+    /// Frame size of the GIF, WIDTHxHEIGHT.
+    #[arg(long, default_value = "480x360", value_parser = parse_size, requires = "gif")]
+    size: (u16, u16),
     /// Print JSON.
     #[arg(long)]
     json: bool,
 }
 
+fn parse_size(s: &str) -> Result<(u16, u16), String> {
+    let bad = || format!("`{s}` is not WIDTHxHEIGHT (for example 480x360, each 16..=4096)");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u16, u16) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
 /// Runs `sdkre play`.
 pub fn run(a: PlayArgs) -> Outcome {
-    play(&a.dir, a.episodes, a.seed, a.json)
+    match &a.gif {
+        Some(out) => gif(&a, out),
+        None => play(&a.dir, a.episodes, a.seed, a.json),
+    }
+}
+
+fn gif(a: &PlayArgs, out: &Path) -> Outcome {
+    let policy = Policy::load(&a.dir.join("policy.json")).map_err(|e| Failure::work("input", e))?;
+    let opts = GifOptions {
+        width: a.size.0,
+        height: a.size.1,
+        every: a.every.unwrap_or(0),
+        max_frames: a.frames,
+        seed: a.seed,
+    };
+    let report = render::gif(&policy, out, &opts).map_err(|e| Failure::work(e.category(), e))?;
+    if a.json {
+        print_json(&serde_json::to_value(&report).expect("json"));
+    } else {
+        let why = match report.ended.as_str() {
+            "frames" => format!("stopped at the frame limit ({}; --frames)", a.frames),
+            other => format!("the episode was {other}"),
+        };
+        println!(
+            "{}: {} frame(s), one every {} control step(s) ({:.2} s each), {} step(s), {why}; {} KB",
+            out.display(),
+            report.frames,
+            report.every,
+            f64::from(report.delay_cs) / 100.0,
+            report.steps,
+            report.bytes / 1024
+        );
+    }
+    Ok(())
 }
 
 fn play(dir: &Path, episodes: usize, seed: u64, json: bool) -> Outcome {
