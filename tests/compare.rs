@@ -66,6 +66,16 @@ fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
         serde_json::from_str(&std::fs::read_to_string(out.join("sdkre-seed1/final.json")).unwrap())
             .unwrap();
     assert_eq!(f["tps"].as_array().unwrap().len(), 1);
+    // Fig. 5's curve: one correlation per loop iteration, of that iteration's best candidate;
+    // the human mode's candidates are the human reward, so its r is 1.
+    let by_it = f["corr_by_iteration"].as_array().unwrap();
+    assert_eq!(by_it.len(), 1, "{f}");
+    assert!((-1.0..=1.0).contains(&by_it[0].as_f64().unwrap()), "{f}");
+    let h: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("human-seed2/final.json")).unwrap())
+            .unwrap();
+    let r = h["corr_by_iteration"][0].as_f64().unwrap();
+    assert!((r - 1.0).abs() < 1e-9, "{h}");
 
     // A crash mid-comparison: one run's search and figure are gone.
     let kept = std::fs::read_to_string(out.join("sdkre-seed1/final.json")).unwrap();

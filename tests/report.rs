@@ -132,7 +132,10 @@ fn a_comparisons_report_has_bands_per_mode_and_the_table() {
     );
     assert!(retrain.matches("<polygon").count() >= 2, "bands: {retrain}");
     plot(&rep, "loop");
-    plot(&rep, "correlation");
+    let corr = plot(&rep, "correlation");
+    // One curve per mode but the human reference, over the two runs' loop iterations.
+    assert!(corr.contains("sdkre (n = 2)"), "{corr}");
+    assert!(!corr.contains("human (n ="), "{corr}");
 }
 
 #[test]

@@ -70,6 +70,11 @@ pub struct FinalFigure {
     /// task without a human reward or a comparison without the `human` mode.
     #[serde(default)]
     pub corr_human: Option<f64>,
+    /// The same correlation for each loop iteration's best candidate (its reward, on the states
+    /// its own trained policy and the human-reward policy visit): Fig. 5's curve. One entry per
+    /// iteration, none where the iteration trained no candidate.
+    #[serde(default)]
+    pub corr_by_iteration: Vec<Option<f64>>,
 }
 
 /// One row of the table.

@@ -7,7 +7,7 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 use super::{Block, Figure, Report, ReportError, Section, Series};
 use crate::core::kb::KnowledgeBase;
 use crate::core::score::Tier;
-use crate::evolve::compare::{CompareConfig, ModeRow};
+use crate::evolve::compare::{CompareConfig, FinalFigure, ModeRow};
 use crate::evolve::{EvolveConfig, StageTimes, Summary};
 
 fn read<T: for<'de> serde::Deserialize<'de>>(path: &Path) -> Result<T, ReportError> {
@@ -334,6 +334,7 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
     }];
     let mut retrain = Vec::new();
     let mut loops = Vec::new();
+    let mut corr = Vec::new();
     for m in &cfg.modes {
         let mine: Vec<_> = runs.iter().filter(|r| &r.mode == m).collect();
         let mut curves = Vec::new();
@@ -361,6 +362,24 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
         if !bests.is_empty() {
             loops.push(band(m, &bests));
         }
+        // The human mode's rewards are the human reward: r = 1 by construction.
+        if m != "human" {
+            let by_iteration: Vec<Vec<(f64, f64)>> = mine
+                .iter()
+                .filter_map(|r| read::<FinalFigure>(&r.dir.join("final.json")).ok())
+                .map(|f| {
+                    f.corr_by_iteration
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, c)| c.map(|c| (i as f64 + 1.0, c)))
+                        .collect::<Vec<_>>()
+                })
+                .filter(|c| !c.is_empty())
+                .collect();
+            if !by_iteration.is_empty() {
+                corr.push(band(m, &by_iteration));
+            }
+        }
     }
     sections.push(Section {
         heading: "Learning curves".into(),
@@ -385,20 +404,14 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
             }),
         ],
     });
-    let corr: Vec<Series> = rows
-        .iter()
-        .filter_map(|r| r.corr_human.map(|c| (r, c)))
-        .enumerate()
-        .map(|(k, (r, c))| line(r.mode.clone(), vec![(k as f64 + 1.0, c)]))
-        .collect();
     sections.push(Section {
         heading: "Correlation with the human reward".into(),
         blocks: vec![
-            text("Mean Pearson r of each mode's best rewards with the human reward, one point per mode (in the table's order)."),
+            text("Pearson r of each loop iteration's best reward with the human reward, on the states the candidate's own policy and a human-reward policy visit (Fig. 5): mean over seeds with a 95 % band. The table's r human is the same for each run's overall best reward."),
             Block::Figure(Figure {
                 name: "correlation".into(),
-                title: format!("{task}: correlation of the best rewards with the human reward"),
-                x_label: "mode (table order)".into(),
+                title: format!("{task}: correlation of each iteration's best reward with the human reward"),
+                x_label: "loop iteration".into(),
                 y_label: "Pearson r".into(),
                 series: corr,
             }),

@@ -62,7 +62,10 @@ pub(super) fn ensure_font() -> Result<(), ReportError> {
 /// An axis label: whole numbers without decimals, thousands as `k` and millions as `M`.
 fn number(v: f64) -> String {
     let a = v.abs();
-    if a >= 1e6 && (v / 1e5).fract().abs() < 1e-9 {
+    if a < 1e-9 {
+        // Ticks at zero come out as tiny negatives (-1e-17): not "-0".
+        "0".into()
+    } else if a >= 1e6 && (v / 1e5).fract().abs() < 1e-9 {
         format!("{}M", v / 1e6)
     } else if a >= 1e4 && (v / 100.0).fract().abs() < 1e-9 {
         format!("{}k", v / 1e3)
@@ -222,5 +225,6 @@ mod tests {
         assert_eq!(number(92.5), "92.5");
         assert_eq!(number(0.25), "0.25");
         assert_eq!(number(-2.0), "-2");
+        assert_eq!(number(-1e-17), "0");
     }
 }

@@ -305,6 +305,7 @@ fn final_figure(
         tps,
         search_best_tps: summary.best_tps,
         corr_human: None,
+        corr_by_iteration: Vec::new(),
     };
     let text = serde_json::to_string_pretty(&f).expect("json");
     sdkre::util::atomic::write(&path, text.as_bytes()).map_err(|e| fail(e, "io"))?;
@@ -316,9 +317,11 @@ fn final_figure(
 const CORR_ENVS: usize = 8;
 const CORR_STEPS: usize = 250;
 
-/// Fills in each figure's correlation with the human reward (Fig. 5): on the states the run's
-/// first retrained policy visits and those the first `human` run's policy visits, the Pearson
-/// correlation of the two rewards' totals. Needs a task with a human reward and the `human` mode.
+/// Fills in each figure's correlations with the human reward (Fig. 5): on the states a policy
+/// of the reward visits and those the first `human` run's policy visits, the Pearson correlation
+/// of the two rewards' totals. For the final figure, the run's best reward with its first
+/// retrained policy; for the curve, each iteration's best candidate with the policy it trained.
+/// Needs a task with a human reward and the `human` mode.
 fn correlate(runs: &[compare::RunSpec], done: &mut [(usize, FinalFigure)]) -> Outcome {
     let Some(first) = runs.first() else {
         return Ok(());
@@ -338,42 +341,71 @@ fn correlate(runs: &[compare::RunSpec], done: &mut [(usize, FinalFigure)]) -> Ou
     };
     let human_policy = trainer::Policy::load(&human_policy).map_err(|e| fail(e, "input"))?;
     for (k, f) in done.iter_mut() {
-        if f.corr_human.is_some() {
-            continue;
-        }
         let r = &runs[*k];
-        let own = trainer::Policy::load(&r.dir.join("retrain_1/policy.json"))
-            .map_err(|e| fail(e, "input"))?;
-        let mut rows = trainer::rollout_rows(&own, CORR_ENVS, CORR_STEPS, r.seed)
-            .map_err(|e| fail(&e, e.category()))?;
-        rows.extend(
-            trainer::rollout_rows(&human_policy, CORR_ENVS, CORR_STEPS, r.seed)
-                .map_err(|e| fail(&e, e.category()))?,
-        );
-        let best = r.dir.join("best_reward.rs");
-        if !best.exists() {
-            continue;
-        }
-        let (opened, _sandbox) = open_reward(
-            &best.to_string_lossy(),
-            &task,
-            false,
-            r.config.limits.clone(),
-        )?;
-        let mut reward = opened.into_fn();
-        let n = rows.len() / reward.row_width();
-        let totals = |rf: &mut dyn sdkre::reward::RewardFn| -> Result<Vec<f64>, Failure> {
-            let mut out = sdkre::reward::RewardOutput::default();
-            rf.compute(&rows, n, &mut out)
-                .map_err(|e| fail(&e, e.category()))?;
-            Ok(out.total.iter().map(|&v| f64::from(v)).collect())
+        let before = (f.corr_human, f.corr_by_iteration.clone());
+        let mut r_of = |reward: &Path, policy: &Path| -> Result<Option<f64>, Failure> {
+            if !reward.exists() || !policy.exists() {
+                return Ok(None);
+            }
+            let own = trainer::Policy::load(policy).map_err(|e| fail(e, "input"))?;
+            correlation(reward, &own, &human_policy, human.as_mut(), r)
         };
-        let c = totals(reward.as_mut())?;
-        let h = totals(human.as_mut())?;
-        f.corr_human = sdkre::core::stats::pearson(&c, &h);
-        let text = serde_json::to_string_pretty(&f).expect("json");
-        sdkre::util::atomic::write(&r.dir.join("final.json"), text.as_bytes())
-            .map_err(|e| fail(e, "io"))?;
+        if f.corr_human.is_none() {
+            f.corr_human = r_of(&r.dir.join("best_reward.rs"), &r.dir.join("retrain_1/policy.json"))?;
+        }
+        if f.corr_by_iteration.is_empty() {
+            let summary = compare::finished_summary(&r.dir)
+                .map_err(|e| fail(&e, e.category()))?
+                .ok_or_else(|| fail(format!("{}: the search has no summary", r.dir.display()), "input"))?;
+            for it in &summary.per_iteration {
+                let c = match it.best_candidate {
+                    Some(c) => {
+                        let cand = r.dir.join(format!("iter_{:02}/cand_{c:02}", it.iteration));
+                        r_of(&cand.join("reward.rs"), &cand.join("policy.json"))?
+                    }
+                    None => None,
+                };
+                f.corr_by_iteration.push(c);
+            }
+        }
+        if (f.corr_human, &f.corr_by_iteration) != (before.0, &before.1) {
+            let text = serde_json::to_string_pretty(&f).expect("json");
+            sdkre::util::atomic::write(&r.dir.join("final.json"), text.as_bytes())
+                .map_err(|e| fail(e, "io"))?;
+        }
     }
     Ok(())
+}
+
+/// Pearson r of `reward` with the human reward on rows `own` and `human_policy` visit.
+fn correlation(
+    reward: &Path,
+    own: &trainer::Policy,
+    human_policy: &trainer::Policy,
+    human: &mut dyn sdkre::reward::RewardFn,
+    r: &compare::RunSpec,
+) -> Result<Option<f64>, Failure> {
+    let mut rows = trainer::rollout_rows(own, CORR_ENVS, CORR_STEPS, r.seed)
+        .map_err(|e| fail(&e, e.category()))?;
+    rows.extend(
+        trainer::rollout_rows(human_policy, CORR_ENVS, CORR_STEPS, r.seed)
+            .map_err(|e| fail(&e, e.category()))?,
+    );
+    let (opened, _sandbox) = open_reward(
+        &reward.to_string_lossy(),
+        &r.config.task,
+        false,
+        r.config.limits.clone(),
+    )?;
+    let mut reward = opened.into_fn();
+    let n = rows.len() / reward.row_width();
+    let totals = |rf: &mut dyn sdkre::reward::RewardFn| -> Result<Vec<f64>, Failure> {
+        let mut out = sdkre::reward::RewardOutput::default();
+        rf.compute(&rows, n, &mut out)
+            .map_err(|e| fail(&e, e.category()))?;
+        Ok(out.total.iter().map(|&v| f64::from(v)).collect())
+    };
+    let c = totals(reward.as_mut())?;
+    let h = totals(human)?;
+    Ok(sdkre::core::stats::pearson(&c, &h))
 }
