@@ -188,7 +188,17 @@ pub fn run(a: CompareArgs) -> Outcome {
     for (k, (r, summary)) in runs.iter().zip(summaries).enumerate() {
         let label = label(k);
         let summary = summary?;
-        match final_figure(&label, &r.dir, &r.config, &cfg, &summary)? {
+        let figure = final_figure(&label, &r.dir, &r.config, &cfg, &summary).map_err(|mut f| {
+            if f.code == 1 {
+                f.detail.push_str(&format!(
+                    "{}every finished search and figure is kept; `sdkre compare --resume {}` goes on from here",
+                    if f.detail.is_empty() { "" } else { "\n" },
+                    dir.display()
+                ));
+            }
+            f
+        })?;
+        match figure {
             Some(f) => done.push((k, f)),
             None => eprintln!("{label}: no best reward (every candidate failed): no figure"),
         }
@@ -351,12 +361,20 @@ fn correlate(runs: &[compare::RunSpec], done: &mut [(usize, FinalFigure)]) -> Ou
             correlation(reward, &own, &human_policy, human.as_mut(), r)
         };
         if f.corr_human.is_none() {
-            f.corr_human = r_of(&r.dir.join("best_reward.rs"), &r.dir.join("retrain_1/policy.json"))?;
+            f.corr_human = r_of(
+                &r.dir.join("best_reward.rs"),
+                &r.dir.join("retrain_1/policy.json"),
+            )?;
         }
         if f.corr_by_iteration.is_empty() {
             let summary = compare::finished_summary(&r.dir)
                 .map_err(|e| fail(&e, e.category()))?
-                .ok_or_else(|| fail(format!("{}: the search has no summary", r.dir.display()), "input"))?;
+                .ok_or_else(|| {
+                    fail(
+                        format!("{}: the search has no summary", r.dir.display()),
+                        "input",
+                    )
+                })?;
             for it in &summary.per_iteration {
                 let c = match it.best_candidate {
                     Some(c) => {
