@@ -452,6 +452,10 @@ mod tests {
         );
         let p = play(&rep.policy, 4, 9).unwrap();
         assert!(p.tps > 2.0 * first, "play TPS {}", p.tps);
+        // Cart-pole's TPS is the episode's length: the two must agree.
+        assert_eq!(p.lengths.len(), p.episodes.len());
+        let mean_len = p.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / 4.0;
+        assert_eq!(mean_len, p.tps, "{p:?}");
     }
 
     #[test]

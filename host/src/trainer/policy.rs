@@ -104,6 +104,9 @@ pub struct PlayReport {
     /// Episodes cut short by a physics blow-up, which do not count.
     #[serde(default)]
     pub blown_up: usize,
+    /// Control steps of each finished episode (in the order of `episodes`).
+    #[serde(default)]
+    pub lengths: Vec<u32>,
 }
 
 /// The reward rows a policy visits with deterministic actions: `envs` environments reset with
@@ -153,11 +156,11 @@ pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, T
     task.reset(seed);
     let mut done = vec![None; episodes];
     let (mut scratch, mut cache, mut sr) = (Vec::new(), Cache::default(), StepResult::default());
-    for _ in 0..=spec.max_episode_steps {
+    for step in 0..=spec.max_episode_steps {
         let actions = policy.act_mean(task.observations(), episodes, &mut scratch, &mut cache);
         task.step(&actions, &mut sr)?;
         for &(env, tps) in &sr.episodes {
-            done[env].get_or_insert(tps);
+            done[env].get_or_insert((tps, step + 1));
         }
         if done.iter().all(Option::is_some) {
             break;
@@ -165,11 +168,12 @@ pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, T
     }
     // An env whose physics blew up was reset and its episode dropped; it may not have
     // finished another within the steps run.
-    let eps: Vec<f64> = done.iter().flatten().copied().collect();
+    let eps: Vec<f64> = done.iter().flatten().map(|d| d.0).collect();
     let tps = eps.iter().sum::<f64>() / eps.len() as f64;
     Ok(PlayReport {
         task: policy.task.clone(),
         blown_up: episodes - eps.len(),
+        lengths: done.iter().flatten().map(|d| d.1).collect(),
         episodes: eps,
         tps,
     })

@@ -388,23 +388,31 @@ fn bad_task_files_are_refused_with_the_line_and_the_name() {
 
 #[test]
 fn a_body_faster_than_the_files_cap_is_a_blowup_not_an_episode() {
-    // Full torque, random signs: the humanoid's forearms and feet fly off within a few steps
-    // in about one episode in three. With the cap those environments are reset and counted; without, they run on.
-    let capped = def_of("humanoid");
-    assert_eq!(capped.file.termination.max_body_speed, Some(20.0));
-    let uncapped = Arc::new(
-        super::parse(
-            &include_str!("../../models/humanoid.toml").replace("max_body_speed = 20.0", ""),
-            Path::new("h.toml"),
-            |_| {
-                Ok((
-                    include_str!("../../models/humanoid.xml").to_string(),
-                    "h.xml".into(),
-                ))
-            },
-        )
-        .unwrap(),
+    // Full torque, random signs: the humanoid's forearms and feet pass 20 m/s within a few
+    // steps. With a cap that low those environments are reset and counted; without, they run on.
+    // (The built-in file's cap is 200 m/s: only the physics' real divergences pass it.)
+    assert_eq!(
+        def_of("humanoid").file.termination.max_body_speed,
+        Some(200.0)
     );
+    let with_cap = |cap: &str| {
+        Arc::new(
+            super::parse(
+                &include_str!("../../models/humanoid.toml")
+                    .replace("max_body_speed = 200.0", cap),
+                Path::new("h.toml"),
+                |_| {
+                    Ok((
+                        include_str!("../../models/humanoid.xml").to_string(),
+                        "h.xml".into(),
+                    ))
+                },
+            )
+            .unwrap(),
+        )
+    };
+    let capped = with_cap("max_body_speed = 20.0");
+    let uncapped = with_cap("");
     let run = |def: &Arc<RobotDef>| {
         let mut t = crate::VecTask::with(def.spec.clone(), def.tps_agg(), 8, 1, || def.env());
         t.reset(3);
