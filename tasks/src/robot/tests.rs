@@ -398,8 +398,7 @@ fn a_body_faster_than_the_files_cap_is_a_blowup_not_an_episode() {
     let with_cap = |cap: &str| {
         Arc::new(
             super::parse(
-                &include_str!("../../models/humanoid.toml")
-                    .replace("max_body_speed = 200.0", cap),
+                &include_str!("../../models/humanoid.toml").replace("max_body_speed = 200.0", cap),
                 Path::new("h.toml"),
                 |_| {
                     Ok((
