@@ -266,3 +266,45 @@ fn a_bad_task_file_is_a_task_error_naming_its_line() {
         assert!(o.stderr.starts_with(&want), "{args:?}: {}", o.stderr);
     }
 }
+
+#[test]
+fn a_copy_of_a_built_in_task_file_keeps_its_human_reward_and_a_new_robot_has_none() {
+    let d = tmp();
+    let root = crate::util::root();
+    for f in ["ant.toml", "ant.xml"] {
+        std::fs::copy(root.join("tasks/models").join(f), d.path().join(f)).unwrap();
+    }
+    let copy = d.path().join("ant.toml");
+    let o = ok(&[
+        "eval",
+        "human",
+        "--task",
+        s(&copy),
+        "--envs",
+        "4",
+        "--steps",
+        "2",
+    ]);
+    assert!(o.stdout.contains("progress"), "{}", o.stdout);
+
+    // A robot of its own under a built-in's name: the rows differ, so no human reward.
+    std::fs::write(d.path().join("crawler.xml"), MODEL).unwrap();
+    let named_ant = d.path().join("crawler.toml");
+    std::fs::write(
+        &named_ant,
+        TASK.replace("name = \"crawler\"", "name = \"ant\""),
+    )
+    .unwrap();
+    let o = run(&[
+        "eval",
+        "human",
+        "--task",
+        s(&named_ant),
+        "--envs",
+        "4",
+        "--steps",
+        "2",
+    ]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(o.stderr.contains("no human reward"), "{}", o.stderr);
+}

@@ -148,6 +148,21 @@ pub mod human {
         SOURCES.iter().find(|(t, _)| *t == task).map(|(_, s)| *s)
     }
 
+    /// The built-in task whose human reward fits `task` (a task name or a task file), with that
+    /// reward's source: the task itself, or for a task file, the built-in task of the same name
+    /// when its rows have the same layout (a copy of `humanoid.toml` elsewhere, say).
+    pub fn for_task(task: &str) -> Option<(&'static str, &'static str)> {
+        let by_name = |name: &str| SOURCES.iter().find(|(t, _)| *t == name).copied();
+        if let Some(found) = by_name(task) {
+            return Some(found);
+        }
+        let spec = sdkre_tasks::resolve(task).ok()?.spec;
+        let built_in = sdkre_tasks::resolve(&spec.name).ok()?.spec;
+        (built_in.layout().hash == spec.layout().hash)
+            .then(|| by_name(&spec.name))
+            .flatten()
+    }
+
     /// The native build of a task's human reward.
     pub fn native(task: &str) -> Result<Box<dyn RewardFn + Send>, NativeError> {
         let source = source(task).ok_or_else(|| NativeError::NoHumanReward(task.to_string()))?;

@@ -114,9 +114,10 @@ impl Run {
                 p.display()
             ),
             None => {
-                let src = crate::compiler::native::human::source(&cfg.task).ok_or_else(|| {
-                    EvolveError::Config(format!("no human reward for {}", cfg.task))
-                })?;
+                let (_, src) =
+                    crate::compiler::native::human::for_task(&cfg.task).ok_or_else(|| {
+                        EvolveError::Config(format!("no human reward for {}", cfg.task))
+                    })?;
                 format!("The task's human-designed reward.\n\n```rust\n{src}```\n")
             }
         })

@@ -81,7 +81,8 @@ pub fn open_reward(
         if what != "human" {
             return Err(OpenError::Input("--native runs only the built-in human rewards (`--reward human`); candidates always run sandboxed".into()));
         }
-        return match crate::compiler::native::human::native(task) {
+        let name = crate::compiler::native::human::for_task(task).map_or(task, |(n, _)| n);
+        return match crate::compiler::native::human::native(name) {
             Ok(n) => Ok(Opened::Native(n)),
             Err(crate::compiler::native::NativeError::Rejected { rejection, .. }) => {
                 Err(OpenError::Compile(CompileError::Rejected(rejection)))
@@ -109,7 +110,7 @@ pub fn open_reward(
         return Ok(Opened::Composed(c));
     }
     let (wasm, provenance) = if what == "human" {
-        let src = crate::compiler::native::human::source(task)
+        let (_, src) = crate::compiler::native::human::for_task(task)
             .ok_or_else(|| OpenError::Input(format!("no human reward for `{task}`")))?;
         (compiler()?.compile(src, &target)?.wasm, Provenance::Sdkre)
     } else {
