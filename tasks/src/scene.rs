@@ -83,6 +83,11 @@ impl Scene {
                 (v.into_iter().map(|p| turn * p).collect(), t)
             }
         };
+        self.push(vertices, triangles, pose, tint);
+    }
+
+    /// Adds a mesh given in its own frame, placed at `pose`.
+    fn push(&mut self, vertices: Vec<Vector>, triangles: Vec<[u32; 3]>, pose: &Pose, tint: Tint) {
         self.meshes.push(Mesh {
             vertices: vertices
                 .into_iter()
@@ -126,14 +131,7 @@ impl Scene {
                 TypedShape::Cylinder(s) => s.to_trimesh(AROUND),
                 _ => continue,
             };
-            self.meshes.push(Mesh {
-                vertices: vertices
-                    .into_iter()
-                    .map(|p| pose.transform_point(p).to_array())
-                    .collect(),
-                triangles,
-                tint,
-            });
+            self.push(vertices, triangles, pose, tint);
         }
     }
 }

@@ -105,17 +105,7 @@ pub fn gif(policy: &Policy, out: &Path, opts: &GifOptions) -> Result<GifReport, 
     }
     let mut task = sdkre_tasks::make(&policy.task, 1, 1).map_err(TrainError::from)?;
     let spec = task.spec().clone();
-    if policy.actor.input() != spec.obs_width() || policy.actor.output() != spec.act_dim {
-        return Err(TrainError::Config(format!(
-            "the policy maps {} observations to {} actions but {} has {} and {}",
-            policy.actor.input(),
-            policy.actor.output(),
-            spec.name,
-            spec.obs_width(),
-            spec.act_dim
-        ))
-        .into());
-    }
+    policy.fits(&spec)?;
     let every = if opts.every > 0 {
         opts.every
     } else {

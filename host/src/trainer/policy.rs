@@ -75,6 +75,21 @@ impl Policy {
         cache.output().to_vec()
     }
 
+    /// Whether the networks fit `spec`'s observations and actions.
+    pub fn fits(&self, spec: &sdkre_tasks::TaskSpec) -> Result<(), TrainError> {
+        if self.actor.input() != spec.obs_width() || self.actor.output() != spec.act_dim {
+            return Err(TrainError::Config(format!(
+                "the policy maps {} observations to {} actions but {} has {} and {}",
+                self.actor.input(),
+                self.actor.output(),
+                spec.name,
+                spec.obs_width(),
+                spec.act_dim
+            )));
+        }
+        Ok(())
+    }
+
     /// Loads a checkpoint.
     pub fn load(path: &Path) -> Result<Policy, String> {
         let text = std::fs::read_to_string(path)
@@ -118,14 +133,7 @@ pub fn rollout_rows(
     seed: u64,
 ) -> Result<Vec<f32>, TrainError> {
     let mut task = sdkre_tasks::make(&policy.task, envs, 1)?;
-    if policy.actor.input() != task.spec().obs_width() {
-        return Err(TrainError::Config(format!(
-            "the policy reads {} observations but {} has {}",
-            policy.actor.input(),
-            task.spec().name,
-            task.spec().obs_width()
-        )));
-    }
+    policy.fits(task.spec())?;
     task.reset(seed);
     let (mut scratch, mut cache, mut sr) = (Vec::new(), Cache::default(), StepResult::default());
     let mut rows = Vec::new();
@@ -143,16 +151,7 @@ pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, T
     let episodes = episodes.max(1);
     let mut task = sdkre_tasks::make(&policy.task, episodes, 1)?;
     let spec = task.spec().clone();
-    if policy.actor.input() != spec.obs_width() || policy.actor.output() != spec.act_dim {
-        return Err(TrainError::Config(format!(
-            "the policy maps {} observations to {} actions but {} has {} and {}",
-            policy.actor.input(),
-            policy.actor.output(),
-            spec.name,
-            spec.obs_width(),
-            spec.act_dim
-        )));
-    }
+    policy.fits(&spec)?;
     task.reset(seed);
     let mut done = vec![None; episodes];
     let (mut scratch, mut cache, mut sr) = (Vec::new(), Cache::default(), StepResult::default());
