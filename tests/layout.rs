@@ -37,3 +37,142 @@ fn no_source_file_is_over_600_lines_and_only_the_sandbox_uses_wasmtime() {
         }
     }
 }
+
+/// The parts of `host/src` (its top-level folders) and which other parts each one's code names
+/// through `crate::PART`, leaving out comments, test files and inline `#[cfg(test)]` modules.
+fn part_edges() -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    let src = root().join("host/src");
+    let mut edges = std::collections::BTreeMap::new();
+    for e in std::fs::read_dir(&src).unwrap() {
+        let dir = e.unwrap().path();
+        let part = dir.file_name().unwrap().to_string_lossy().to_string();
+        if !dir.is_dir() || part == "bin" {
+            continue;
+        }
+        let mut files = Vec::new();
+        rust_files(&dir, &mut files);
+        let mut uses = std::collections::BTreeSet::new();
+        for f in files {
+            let rel = f.strip_prefix(&src).unwrap().to_string_lossy().to_string();
+            if rel.ends_with("/tests.rs") || rel.contains("/tests/") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).unwrap();
+            let mut lines = text.lines().peekable();
+            while let Some(line) = lines.next() {
+                let t = line.trim_start();
+                if t == "#[cfg(test)]"
+                    && lines
+                        .peek()
+                        .is_some_and(|n| n.trim_start().starts_with("mod "))
+                {
+                    break; // the inline test module, last in the file
+                }
+                if t.starts_with("//") {
+                    continue;
+                }
+                let mut rest = t;
+                while let Some(i) = rest.find("crate::") {
+                    rest = &rest[i + "crate::".len()..];
+                    let name: String = rest
+                        .chars()
+                        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                        .collect();
+                    if src.join(&name).is_dir() && name != part {
+                        uses.insert(name);
+                    }
+                }
+            }
+        }
+        edges.insert(part, uses);
+    }
+    edges
+}
+
+#[test]
+fn the_parts_depend_one_way_with_no_circles() {
+    let edges = part_edges();
+    for part in [
+        "reward",
+        "sandbox",
+        "compiler",
+        "trainer",
+        "core",
+        "proposers",
+        "evolve",
+        "share",
+    ] {
+        assert!(
+            edges.contains_key(part),
+            "no part {part} in host/src: {edges:?}"
+        );
+    }
+    let uses = |a: &str, b: &str| edges[a].contains(b);
+    // The arrows the layout promises.
+    assert!(uses("evolve", "proposers") && uses("evolve", "compiler") && uses("evolve", "trainer"));
+    assert!(uses("evolve", "core") && uses("compiler", "sandbox"));
+    // And the ones it forbids.
+    for (a, b) in [
+        ("core", "sandbox"),
+        ("sandbox", "evolve"),
+        ("sandbox", "trainer"),
+        ("sandbox", "compiler"),
+        ("reward", "sandbox"),
+        ("trainer", "evolve"),
+        ("core", "evolve"),
+        ("compiler", "evolve"),
+        ("proposers", "evolve"),
+    ] {
+        assert!(!uses(a, b), "{a} uses {b}: {edges:?}");
+    }
+    assert!(
+        edges["reward"].is_empty(),
+        "the reward contract depends on {:?}",
+        edges["reward"]
+    );
+    // No circle: a depth-first walk never meets a part that is still on its path.
+    fn walk<'a>(
+        p: &'a str,
+        edges: &'a std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+        path: &mut Vec<&'a str>,
+        done: &mut std::collections::BTreeSet<&'a str>,
+    ) {
+        if let Some(i) = path.iter().position(|q| *q == p) {
+            panic!("import circle: {} -> {p}", path[i..].join(" -> "));
+        }
+        if !done.insert(p) {
+            return;
+        }
+        path.push(p);
+        for q in &edges[p] {
+            walk(q, edges, path, done);
+        }
+        path.pop();
+    }
+    let mut done = std::collections::BTreeSet::new();
+    for p in edges.keys() {
+        walk(p, &edges, &mut Vec::new(), &mut done);
+    }
+}
+
+#[test]
+fn the_tasks_and_the_guest_sdk_stand_alone() {
+    for (krate, not) in [
+        ("tasks", ["sdkre", "sdkre-sdk"]),
+        ("guests/sdk", ["sdkre", "sdkre-tasks"]),
+    ] {
+        let manifest: toml::Table = std::fs::read_to_string(root().join(krate).join("Cargo.toml"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        for table in ["dependencies", "build-dependencies"] {
+            let deps = manifest.get(table).and_then(|d| d.as_table());
+            for name in not {
+                assert!(
+                    !deps.is_some_and(|d| d.contains_key(name)),
+                    "{krate} depends on {name}"
+                );
+            }
+        }
+    }
+}

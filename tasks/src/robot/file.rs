@@ -23,7 +23,8 @@ pub struct TaskFile {
     /// Physics steps per control step.
     #[serde(default = "one")]
     pub substeps: u32,
-    /// Solver iterations per physics step.
+    /// Solver iterations per physics step: rapier's `num_solver_iterations`, which are substeps
+    /// of the solver; each recomputes the robot's mass matrix (the main cost of a step).
     #[serde(default = "four")]
     pub solver_iterations: usize,
     /// Steps after which an episode is truncated.

@@ -191,9 +191,7 @@ fn every_humanoid_field_reads_the_state_it_names() {
 }
 
 /// The feet carry the robot: standing still, the vertical contact forces on the feet sum to its
-/// weight; in the air before it lands, they are zero. (rapier's stored normal impulses on
-/// multibody links come to 1.146 times the weight of the standing ant, where a lone rigid ball
-/// gets 1.000: the field reports the impulses as rapier stores them, so the check allows 20%.)
+/// weight on average (1.001 times it over 100 steps); in the air before it lands, they are zero.
 #[test]
 fn foot_contacts_carry_the_ants_weight() {
     let def = def_of("ant");
@@ -228,13 +226,21 @@ fn foot_contacts_carry_the_ants_weight() {
     for _ in 0..150 {
         env.step(&[0.0; 8]);
     }
-    env.observe(&mut row);
+    // The per-step reading varies from step to step while the resting ant's contacts settle
+    // (between 0.4 and 1.5 times its weight with one collision pass per control step), so the
+    // check is on the mean over 100 steps.
+    let mut sum = 0.0;
+    for _ in 0..100 {
+        env.step(&[0.0; 8]);
+        env.observe(&mut row);
+        sum += vertical(&env, &row);
+    }
     let mass: f32 = env.world().sets.bodies.iter().map(|(_, b)| b.mass()).sum();
     let weight = mass * 9.81;
-    let up = vertical(&env, &row);
+    let up = sum / 100.0;
     assert!(
-        (up - weight).abs() < 0.2 * weight,
-        "feet carry {up} N of a {weight} N ant"
+        (up - weight).abs() < 0.05 * weight,
+        "feet carry {up} N of a {weight} N ant on average"
     );
 }
 
@@ -322,8 +328,8 @@ fn bad_task_files_are_refused_with_the_line_and_the_name() {
     // (text, its replacement, the message); the error names the replacement's line.
     let cases = [
         (
-            "substeps = 2",
-            "substeps = 2\nsubstep = 3",
+            "substeps = 1",
+            "substeps = 1\nsubstep = 3",
             "unknown field `substep`",
         ),
         (

@@ -95,7 +95,7 @@ static RE_HEURISTIC: LazyLock<Regex> = LazyLock::new(|| {
 });
 
 /// Decouples reward source code (a reply's code block is taken out first by
-/// [`crate::compiler::unwrap::extract_code`]).
+/// `compiler::unwrap::extract_code`).
 pub fn decouple(src: &str) -> Result<Decoupled, DecoupleError> {
     let m = mask(src);
     let ctx = Context::new(src, &m)?;
