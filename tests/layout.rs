@@ -61,12 +61,20 @@ fn part_edges() -> std::collections::BTreeMap<String, std::collections::BTreeSet
             let mut lines = text.lines().peekable();
             while let Some(line) = lines.next() {
                 let t = line.trim_start();
-                if t == "#[cfg(test)]"
-                    && lines
-                        .peek()
-                        .is_some_and(|n| n.trim_start().starts_with("mod "))
-                {
-                    break; // the inline test module, last in the file
+                if t == "#[cfg(test)]" && lines.peek().is_some_and(|n| n.contains("mod ")) {
+                    // A test module: its declaration (`mod tests;`, a test file) or its body.
+                    if lines.peek().is_some_and(|n| n.trim_end().ends_with(';')) {
+                        lines.next();
+                        continue;
+                    }
+                    let mut depth = 0i32;
+                    for l in lines.by_ref() {
+                        depth += l.matches('{').count() as i32 - l.matches('}').count() as i32;
+                        if depth <= 0 && l.contains('}') {
+                            break;
+                        }
+                    }
+                    continue;
                 }
                 if t.starts_with("//") {
                     continue;
