@@ -21,13 +21,13 @@ use crate::sandbox::Sandbox;
 use crate::trainer::RunFiles;
 
 /// What a candidate's reward is, ready to train.
-struct Ready {
+pub(super) struct Ready {
     /// Its source (empty for a baseline component or composition).
     code: String,
     /// Its units, when it was decoupled.
     decoupled: Option<Decoupled>,
     /// The reward to call.
-    reward: Box<dyn RewardFn + Send>,
+    pub(super) reward: Box<dyn RewardFn + Send>,
 }
 
 /// The reward source of a reply, as every candidate gets it: the code block taken out, then
@@ -136,6 +136,28 @@ impl Run {
         events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<CandidateResult, EvolveError> {
         let cdir = cand_dir(&self.dir, i, j);
+        let (mut res, ready) =
+            self.begin_candidate(i, j, reply, shown, repairs, target, compiler, sandbox)?;
+        let outcome =
+            ready.and_then(|r| self.train_and_score(&cdir, i, j, threads, r, events, &mut res));
+        self.end_candidate(&cdir, res, outcome)
+    }
+
+    /// A candidate's result so far and its reward ready to train (decoupled, compiled and
+    /// loaded), or why it cannot train.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn begin_candidate(
+        &self,
+        i: u32,
+        j: u32,
+        reply: Reply,
+        shown: &[UnitRef],
+        repairs: Vec<CandidateError>,
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+    ) -> Result<(CandidateResult, Result<Ready, CandidateError>), EvolveError> {
+        let cdir = cand_dir(&self.dir, i, j);
         let mut res = CandidateResult {
             index: j,
             fitness: None,
@@ -148,20 +170,24 @@ impl Run {
             warnings: Vec::new(),
             edits: Vec::new(),
             repairs,
+            stopped_at_rung: None,
         };
-        let outcome = match reply {
-            Ok(reply) => {
-                match self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)? {
-                    Ok(ready) => {
-                        self.train_and_score(&cdir, i, j, threads, ready, events, &mut res)
-                    }
-                    Err(e) => Err(e),
-                }
-            }
+        let ready = match reply {
+            Ok(reply) => self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)?,
             Err(e) => Err(e),
         };
+        Ok((res, ready))
+    }
+
+    /// Records how a candidate ended in its `result.json`; a stop request leaves no result, so a
+    /// resume trains it again.
+    pub(super) fn end_candidate(
+        &self,
+        cdir: &Path,
+        mut res: CandidateResult,
+        outcome: Result<(), CandidateError>,
+    ) -> Result<CandidateResult, EvolveError> {
         if let Err(e) = outcome {
-            // Stopped on request: no result, so a resume trains it again.
             if e.stage == "train" && e.category == "interrupted" {
                 return Err(EvolveError::Interrupted);
             }
@@ -269,13 +295,8 @@ impl Run {
         events: &(dyn Fn(Event<'_>) + Sync),
         res: &mut CandidateResult,
     ) -> Result<(), CandidateError> {
-        let cfg = &self.config;
         let t = Instant::now();
-        let mut train_cfg = cfg.train.clone();
-        train_cfg.task = cfg.task.clone();
-        train_cfg.threads = threads;
-        // Every candidate of every run trains on its own seed (see `training_seed`).
-        train_cfg.seed = crate::util::hash::training_seed(cfg.train.seed, i, j);
+        let train_cfg = self.training_config(i, j, threads);
         events(Event::Training {
             candidate: j,
             iterations: train_cfg.iterations(),
@@ -297,8 +318,35 @@ impl Run {
                 });
             },
         );
-        res.times.train = t.elapsed().as_secs_f64();
+        res.times.train += t.elapsed().as_secs_f64();
         let report = trained.map_err(|e| error("train", e.category(), e))?;
+        self.finish_candidate(&ready, &report, res);
+        Ok(())
+    }
+
+    /// The training settings of candidate `j` of iteration `i`, its physics on `threads`.
+    pub(super) fn training_config(
+        &self,
+        i: u32,
+        j: u32,
+        threads: usize,
+    ) -> crate::trainer::TrainConfig {
+        let cfg = &self.config;
+        let mut train_cfg = cfg.train.clone();
+        train_cfg.task = cfg.task.clone();
+        train_cfg.threads = threads;
+        // Every candidate of every run trains on its own seed (see `training_seed`).
+        train_cfg.seed = crate::util::hash::training_seed(cfg.train.seed, i, j);
+        train_cfg
+    }
+
+    /// The fitness, the env-steps and the scored units of a candidate from what it trained.
+    pub(super) fn finish_candidate(
+        &self,
+        ready: &Ready,
+        report: &crate::trainer::TrainReport,
+        res: &mut CandidateResult,
+    ) {
         let retries = report.reward_retries();
         if retries > 0 {
             res.warnings.push(error(
@@ -316,10 +364,9 @@ impl Run {
         res.env_steps = report.log.last().map(|r| r.env_steps).unwrap_or(0);
         let t = Instant::now();
         let rows: Vec<LogRow> = report.log.iter().map(LogRow::from).collect();
-        res.units = self.score_units(&ready, &rows);
+        res.units = self.score_units(ready, &rows);
         res.decouple_stage = ready.decoupled.as_ref().map_or(0, |d| d.stage);
         res.times.score = t.elapsed().as_secs_f64();
-        Ok(())
     }
 
     /// The scored units of a trained candidate: its decoupled units; for a baseline component

@@ -78,6 +78,88 @@ pub struct EvolveConfig {
     /// In human mode, the reward trained instead of the task's human reward: a source (`.rs`), a
     /// component (`.wasm`) or a composition of unit plugins (`.toml`).
     pub baseline: Option<PathBuf>,
+    /// How an iteration spends its training budget on its candidates.
+    pub search: SearchConfig,
+}
+
+/// How an iteration's candidates share the training budget (`[search]` of a run's config).
+///
+/// With `schedule = "halving"` (successive halving), every candidate trains to the first rung
+/// (a fraction of the budget); the best `keep` fraction by the task's TPS there (at least one)
+/// goes on to the next rung, and so on to the full budget. A candidate that stops keeps its log
+/// and is scored on what it trained. The four scores are defined on any log length: S1 (the
+/// correlation with TPS) and S3 (the range) just have fewer rows, while S2 (stability: the
+/// variation of the unit's last segment) and S4 (trend: the change between segments) compare
+/// segments of a shorter run, so they see the early, faster-moving part of training. A training
+/// that goes on to the next rung continues where it stopped (the same rows as one trained there
+/// at once), its learning-rate schedule the full budget's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SearchConfig {
+    /// `full` (every candidate trains the whole budget, the paper's method) or `halving`.
+    pub schedule: Schedule,
+    /// The rungs as fractions of the budget, increasing, the last 1.
+    pub rungs: Vec<f64>,
+    /// The fraction of candidates kept at each rung.
+    pub keep: f64,
+}
+
+/// How the training budget is spent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Schedule {
+    /// Every candidate trains the whole budget.
+    #[default]
+    Full,
+    /// Successive halving over the rungs.
+    Halving,
+}
+
+impl Default for SearchConfig {
+    fn default() -> SearchConfig {
+        SearchConfig {
+            schedule: Schedule::Full,
+            rungs: vec![0.125, 0.25, 0.5, 1.0],
+            keep: 0.5,
+        }
+    }
+}
+
+impl SearchConfig {
+    /// Checks the rungs and the kept fraction.
+    pub fn check(&self) -> Result<(), String> {
+        let increasing = self.rungs.windows(2).all(|w| w[0] < w[1]);
+        if self.rungs.is_empty()
+            || !increasing
+            || self.rungs[0] <= 0.0
+            || self.rungs.last() != Some(&1.0)
+        {
+            return Err(format!(
+                "search.rungs {:?}: fractions of the budget, increasing, above 0, the last 1.0",
+                self.rungs
+            ));
+        }
+        if !(self.keep > 0.0 && self.keep < 1.0) {
+            return Err(format!(
+                "search.keep = {}: a fraction between 0 and 1",
+                self.keep
+            ));
+        }
+        Ok(())
+    }
+
+    /// Iterations each rung trains to, of a budget of `iterations`.
+    pub fn rung_iterations(&self, iterations: u64) -> Vec<u64> {
+        self.rungs
+            .iter()
+            .map(|f| ((f * iterations as f64).ceil() as u64).clamp(1, iterations))
+            .collect()
+    }
+
+    /// Candidates kept of `alive` at a rung.
+    pub fn kept(&self, alive: usize) -> usize {
+        ((alive as f64 * self.keep).ceil() as usize).clamp(1, alive.max(1))
+    }
 }
 
 impl Default for EvolveConfig {
@@ -102,6 +184,7 @@ impl Default for EvolveConfig {
             kb_seed: None,
             executor: Default::default(),
             baseline: None,
+            search: SearchConfig::default(),
         }
     }
 }
@@ -111,6 +194,15 @@ impl EvolveConfig {
     pub fn check(&self) -> Result<(), String> {
         if self.iterations == 0 || self.samples == 0 {
             return Err("iterations and samples must be positive".into());
+        }
+        self.search.check()?;
+        if self.search.schedule == Schedule::Halving
+            && self.executor.kind == super::executor::ExecutorKind::Slurm
+        {
+            return Err(
+                "search.schedule = \"halving\" runs on the local executor only, for now; use --executor local"
+                    .into(),
+            );
         }
         self.executor.check()
     }

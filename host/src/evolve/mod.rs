@@ -50,7 +50,7 @@ use dir::{io, iter_dir, load_results, read_json, read_result, write_bytes, write
 use summary::{Best, iteration_record, update_best};
 
 pub use candidate::{Built, build_reply, source_of};
-pub use config::{EvolveConfig, Mode, ProposerKind, parse_dim};
+pub use config::{EvolveConfig, Mode, ProposerKind, Schedule, SearchConfig, parse_dim};
 pub use dir::EvolveError;
 pub use executor::{ExecutorConfig, ExecutorKind, Work};
 pub use propose::ReplyText;

@@ -101,6 +101,10 @@ pub struct CandidateResult {
     /// last round's (`repair_N.md`), or `reply.md` when this is empty.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub repairs: Vec<CandidateError>,
+    /// With successive halving, the rung (from 1) after which this candidate stopped: its
+    /// fitness and scores are of what it trained to there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_at_rung: Option<u32>,
 }
 
 /// What is known about a saved reply besides its text (`usage.json`).
@@ -143,6 +147,12 @@ pub struct IterationRecord {
     pub wall: f64,
     /// Records in the knowledge base after the iteration.
     pub kb_records: usize,
+    /// Env-steps the iteration's candidates trained, in all.
+    #[serde(default)]
+    pub env_steps: u64,
+    /// Candidates successive halving stopped before the full budget.
+    #[serde(default)]
+    pub stopped: u32,
 }
 
 /// The run summary (`summary.json`).

@@ -42,13 +42,20 @@ pub(super) fn iteration_record(
     kb_records: usize,
 ) -> IterationRecord {
     let ok: Vec<&CandidateResult> = results.iter().filter(|r| r.fitness.is_some()).collect();
+    // With successive halving, the best is among the candidates that trained the full budget.
+    let full: Vec<&CandidateResult> = ok
+        .iter()
+        .copied()
+        .filter(|r| r.stopped_at_rung.is_none())
+        .collect();
+    let pool = if full.is_empty() { &ok } else { &full };
     let mut failures = BTreeMap::new();
     for r in results {
         if let Some(e) = &r.error {
             *failures.entry(e.category.clone()).or_insert(0) += 1;
         }
     }
-    let best = ok.iter().max_by(|a, b| {
+    let best = pool.iter().max_by(|a, b| {
         a.fitness
             .partial_cmp(&b.fitness)
             .unwrap_or(std::cmp::Ordering::Equal)
@@ -66,6 +73,11 @@ pub(super) fn iteration_record(
         times,
         wall,
         kb_records,
+        env_steps: results.iter().map(|r| r.env_steps).sum(),
+        stopped: results
+            .iter()
+            .filter(|r| r.stopped_at_rung.is_some())
+            .count() as u32,
     }
 }
 

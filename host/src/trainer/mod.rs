@@ -22,26 +22,22 @@ pub mod norm;
 mod policy;
 pub mod resume;
 mod rollout;
+mod session;
 pub mod tensorboard;
 mod update;
 
-use std::io::Write;
-use std::time::Instant;
-
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::reward::{RewardError, RewardFn};
 use nn::Mlp;
 use norm::RunningNorm;
-use rollout::{Collector, Rollout};
-use sdkre_tasks::{Task, TaskError};
-use update::Optimiser;
+use sdkre_tasks::TaskError;
 
 pub use config::{PpoConfig, TrainConfig};
 pub use log::{IterationLog, Losses, RunFiles, Timing, TrainReport};
 pub use policy::{Caches, POLICY_FORMAT, PlayReport, Policy, play, rollout_rows};
 pub use resume::Resumed;
+pub use session::Session;
 
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
@@ -134,205 +130,10 @@ fn run(
     observe: &mut dyn FnMut(&IterationLog),
     resumed: Option<resume::TrainState>,
 ) -> Result<TrainReport, TrainError> {
-    cfg.check()?;
-    let started = Instant::now();
-    let mut task: Box<dyn Task> = sdkre_tasks::make(&cfg.task, cfg.envs, cfg.threads)?;
-    let spec = task.spec().clone();
-    let (e, od, ad) = (cfg.envs, spec.obs_width(), spec.act_dim);
-    if reward.row_width() != spec.row_width() {
-        return Err(TrainError::Config(format!(
-            "the reward reads rows of {} values but {} rows have {}",
-            reward.row_width(),
-            cfg.task,
-            spec.row_width()
-        )));
-    }
-    let p = &cfg.ppo;
-    let n = p.batch_steps;
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5d4e_0b5e_ed00_0001);
-    let mut policy = Policy::new(cfg, od, ad, &mut rng);
-    let mut optimiser = Optimiser::new(&policy, n, cfg.threads, p.learning_rate);
-    let mut collector = Collector::new(e, od, ad, spec.row_width());
-    let mut ro = Rollout::new(n, od, ad);
-    let (mut adv, mut returns) = (vec![0.0f32; n], vec![0.0f32; n]);
-    let units = reward.units().to_vec();
-    let mut report_log = Vec::new();
-    let iterations = cfg.iterations();
-    let mut log_file = None;
-    let done = match resumed {
-        None => {
-            if let Some(f) = files {
-                log_file = Some(f.start(cfg, reward_name)?);
-            }
-            task.reset(cfg.seed);
-            0
-        }
-        Some(s) => {
-            let shapes = |a: &Mlp, b: &Mlp| a.input() == b.input() && a.len() == b.len();
-            let trunks = match (&s.policy.trunk, &policy.trunk) {
-                (None, None) => true,
-                (Some(a), Some(b)) => shapes(a, b),
-                _ => false,
-            };
-            if !shapes(&s.policy.actor, &policy.actor)
-                || !shapes(&s.policy.critic, &policy.critic)
-                || !trunks
-            {
-                return Err(TrainError::Config(
-                    "the checkpoint's networks do not match the run's config".into(),
-                ));
-            }
-            let f = files.expect("a resumed run has its directory");
-            let (file, kept) = f.reopen(s.policy.iteration)?;
-            if let Some(row) = kept.last()
-                && !row.units.keys().eq(sorted(&units).iter())
-            {
-                return Err(TrainError::Config(format!(
-                    "the reward's units ({}) are not the run's ({})",
-                    units.join(", "),
-                    row.units.keys().cloned().collect::<Vec<_>>().join(", ")
-                )));
-            }
-            log_file = Some(file);
-            report_log = kept;
-            optimiser.adam_actor = s.adam_actor;
-            optimiser.adam_critic = s.adam_critic;
-            if s.adam_trunk.is_some() {
-                optimiser.adam_trunk = s.adam_trunk;
-            }
-            if let Some(lr) = s.lr {
-                optimiser.lr = lr;
-            }
-            collector.running_return = s.running_return;
-            collector.ret_norm = s.ret_norm;
-            rng = s.rng.restore()?;
-            policy = s.policy;
-            // Fresh episodes, on seeds no earlier start of the run used.
-            task.reset(cfg.seed ^ policy.iteration.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-            policy.iteration
-        }
-    };
-    let mut events = match files {
-        Some(f) if cfg.tensorboard => Some(tensorboard::Events::start(&f.dir, &report_log)?),
-        _ => None,
-    };
-    let mut env_steps = policy.env_steps;
-
-    for iteration in done + 1..=iterations {
-        if crate::util::stop::requested() {
-            if let Some(f) = files
-                && iteration > 1
-            {
-                f.checkpoint_state(&state_of(&policy, &optimiser, &collector, &rng))?;
-            }
-            return Err(TrainError::Interrupted {
-                iterations: iteration - 1,
-            });
-        }
-        let it_start = Instant::now();
-        let stats = collector.collect(
-            task.as_mut(),
-            reward,
-            &mut policy,
-            p,
-            &mut rng,
-            &mut ro,
-            iteration,
-            env_steps,
-        )?;
-        env_steps += n as u64;
-
-        // GAE over the rollout, bootstrapping from the value of the observation after it.
-        let t4 = Instant::now();
-        policy.normalise(task.observations(), &mut collector.norm_obs);
-        policy.forward_critic(&collector.norm_obs, e, &mut collector.caches);
-        let mut last_values = Vec::new();
-        policy.values(&collector.caches, &mut last_values);
-        gae::advantages(
-            &ro,
-            &last_values,
-            p.gamma,
-            p.gae_lambda,
-            &mut adv,
-            &mut returns,
-        );
-
-        let lr = p.scheduled_lr(iteration, iterations);
-        let up = optimiser.update(&mut policy, p, &ro, &adv, &returns, lr, &mut rng, iteration)?;
-        let mut time = stats.time;
-        time.update = t4.elapsed().as_secs_f64();
-        let samples = n as f64;
-        let row = IterationLog {
-            iteration,
-            env_steps,
-            tps: task.tps(),
-            total_reward: stats.total_sum / samples,
-            units: units
-                .iter()
-                .cloned()
-                .zip(stats.unit_sums.iter().map(|s| s / samples))
-                .collect(),
-            losses: up.losses,
-            approx_kl: up.approx_kl,
-            learning_rate: up.lr as f64,
-            clipfrac: up.clipfrac,
-            explained_variance: update::explained_variance(&returns, &ro.values),
-            fps: samples / it_start.elapsed().as_secs_f64().max(1e-9),
-            episodes: stats.episodes,
-            blowups: task.stats().blowups,
-            consecutive_successes: task.stats().running_average,
-            reward_retries: stats.reward_retries,
-            action_std: policy.log_std.iter().map(|l| l.exp() as f64).sum::<f64>() / ad as f64,
-            time,
-        };
-        policy.iteration = iteration;
-        policy.env_steps = env_steps;
-        if let (Some(f), Some(file)) = (files, log_file.as_mut()) {
-            let line = serde_json::to_string(&row).expect("row serialises");
-            writeln!(file, "{line}")
-                .and_then(|_| file.flush())
-                .map_err(|e| RunFiles::io(e, &f.dir.join("log.jsonl")))?;
-            if let Some(ev) = events.as_mut() {
-                ev.write(&row)?;
-            }
-            if iteration % cfg.checkpoint_every.max(1) as u64 == 0 || iteration == iterations {
-                f.checkpoint_state(&state_of(&policy, &optimiser, &collector, &rng))?;
-            }
-        }
-        observe(&row);
-        report_log.push(row);
-    }
-    Ok(TrainReport {
-        log: report_log,
-        policy,
-        wall: started.elapsed().as_secs_f64(),
-    })
-}
-
-/// What `sdkre train --resume` needs to go on from here.
-fn state_of(
-    policy: &Policy,
-    optimiser: &Optimiser,
-    collector: &Collector,
-    rng: &ChaCha8Rng,
-) -> resume::TrainState {
-    resume::TrainState {
-        format: resume::STATE_FORMAT.into(),
-        policy: policy.clone(),
-        adam_actor: optimiser.adam_actor.clone(),
-        adam_critic: optimiser.adam_critic.clone(),
-        adam_trunk: optimiser.adam_trunk.clone(),
-        lr: Some(optimiser.lr),
-        running_return: collector.running_return.clone(),
-        ret_norm: collector.ret_norm.clone(),
-        rng: resume::RngState::of(rng),
-    }
-}
-
-fn sorted(names: &[String]) -> Vec<String> {
-    let mut v = names.to_vec();
-    v.sort();
-    v
+    let mut s = Session::start(cfg, reward, reward_name, files, resumed)?;
+    let all = s.iterations();
+    s.advance(reward, all, observe)?;
+    Ok(s.into_report())
 }
 
 impl Policy {

@@ -381,3 +381,25 @@ fn a_shared_trunk_and_the_adaptive_rate_resume_from_the_checkpoint() {
     assert_eq!(rep.log.len(), 4);
     assert_ne!(rep.policy.trunk.unwrap().params, trunk_before.params);
 }
+
+#[test]
+fn a_session_advanced_in_steps_gives_the_rows_of_one_run_at_once() {
+    let cfg = TrainConfig {
+        steps: 6 * 256,
+        ..small()
+    };
+    let mut r = crate::compiler::native::human::native("cart-pole").unwrap();
+    let whole = train(&cfg, r.as_mut(), "h", None, &mut |_| {}).unwrap();
+    let mut s = Session::new(&cfg, r.as_ref(), "h", None).unwrap();
+    assert_eq!((s.done(), s.iterations()), (0, 6));
+    s.advance(r.as_mut(), 2, &mut |_| {}).unwrap();
+    assert_eq!(s.done(), 2);
+    s.advance(r.as_mut(), 5, &mut |_| {}).unwrap();
+    // Past the budget stops at its end.
+    s.advance(r.as_mut(), 100, &mut |_| {}).unwrap();
+    let stepped = s.into_report();
+    let a: Vec<_> = whole.log.iter().map(learnt).collect();
+    let b: Vec<_> = stepped.log.iter().map(learnt).collect();
+    assert_eq!(a, b);
+    assert_eq!(whole.policy, stepped.policy);
+}

@@ -59,9 +59,54 @@ pub fn load<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
 }
 
 /// Reads the config file at `path` as a table of whatever keys it sets (TOML, or JSON for a
-/// `.json` path), for [`layered`].
+/// `.json` path), for [`layered`]. A JSON `null` (what a saved config writes for an unset
+/// option) leaves the key unset, as TOML, which has no null, would.
 pub fn load_table(path: &Path) -> Result<toml::Table, ConfigError> {
-    load::<toml::Table>(path)
+    if path.extension().is_none_or(|e| e != "json") {
+        return load::<toml::Table>(path);
+    }
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|_, x| !x.is_null());
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    /// The dotted key of the first integer TOML cannot hold (above 2^63 - 1).
+    fn too_large(v: &serde_json::Value, at: &str) -> Option<String> {
+        match v {
+            serde_json::Value::Object(m) => m.iter().find_map(|(k, x)| {
+                too_large(
+                    x,
+                    &if at.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{at}.{k}")
+                    },
+                )
+            }),
+            serde_json::Value::Array(a) => a.iter().find_map(|x| too_large(x, at)),
+            serde_json::Value::Number(n) if n.is_u64() && n.as_i64().is_none() => {
+                Some(format!("{at} = {n}"))
+            }
+            _ => None,
+        }
+    }
+    let mut v: serde_json::Value = load(path)?;
+    strip(&mut v);
+    if let Some(key) = too_large(&v, "") {
+        return Err(ConfigError::Invalid {
+            path: path.display().to_string(),
+            message: format!("{key} is above the largest integer a setting can hold (2^63 - 1)"),
+        });
+    }
+    serde_json::from_value(v).map_err(|e| ConfigError::Invalid {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
 /// Merges `layer` into `base` key by key: tables merge recursively, any other value replaces.
@@ -164,5 +209,30 @@ mod tests {
         ];
         let e = layered::<Outer>(&bad).unwrap_err().to_string();
         assert!(e.starts_with("my.toml: ") && e.contains("`z`"), "{e}");
+    }
+
+    #[test]
+    fn a_saved_json_config_with_nulls_loads_as_a_layer() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("saved.json");
+        std::fs::write(
+            &p,
+            r#"{"a": 7, "inner": {"x": null, "y": 2}, "gone": null}"#,
+        )
+        .unwrap();
+        let t = load_table(&p).unwrap();
+        assert!(!t.contains_key("gone"));
+        let o: Outer = layered(&[("saved".to_string(), t)]).unwrap();
+        assert_eq!(
+            o,
+            Outer {
+                a: 7,
+                b: 0,
+                inner: Inner { x: 0, y: 2 }
+            }
+        );
+        std::fs::write(&p, r#"{"inner": {"y": 14958126180296546044}}"#).unwrap();
+        let e = load_table(&p).unwrap_err().to_string();
+        assert!(e.contains("inner.y = 14958126180296546044 is above"), "{e}");
     }
 }

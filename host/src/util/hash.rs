@@ -15,7 +15,9 @@ pub fn sha256_hex(parts: &[&[u8]]) -> String {
 
 /// The training seed of candidate `candidate` of iteration `iteration` in a run seeded `run`: the
 /// first 8 bytes of a SHA-256 of the three, so no two (run, iteration, candidate) share one (runs
-/// with seeds 2 and 3 never train a candidate alike, as `seed + j` did).
+/// with seeds 2 and 3 never train a candidate alike, as `seed + j` did). The top bit is dropped:
+/// a seed below 2^63 fits TOML's signed integers, so a candidate's `config.json` loads as a
+/// `--config` layer.
 pub fn training_seed(run: u64, iteration: u32, candidate: u32) -> u64 {
     let h = sha256_hex(&[
         b"sdkre-training-seed",
@@ -23,7 +25,7 @@ pub fn training_seed(run: u64, iteration: u32, candidate: u32) -> u64 {
         &iteration.to_le_bytes(),
         &candidate.to_le_bytes(),
     ]);
-    u64::from_str_radix(&h[..16], 16).expect("hex")
+    u64::from_str_radix(&h[..16], 16).expect("hex") >> 1
 }
 
 #[cfg(test)]
@@ -36,7 +38,9 @@ mod tests {
         for run in 0..20u64 {
             for i in 1..=5u32 {
                 for j in 0..16u32 {
-                    assert!(seen.insert(training_seed(run, i, j)), "({run}, {i}, {j})");
+                    let s = training_seed(run, i, j);
+                    assert!(seen.insert(s), "({run}, {i}, {j})");
+                    assert!(i64::try_from(s).is_ok(), "{s} does not fit TOML");
                 }
             }
         }

@@ -76,6 +76,10 @@ pub struct EvolveArgs {
     /// [executor] table; the run directory must be on a filesystem the nodes share).
     #[arg(long, value_enum)]
     executor: Option<sdkre::evolve::ExecutorKind>,
+    /// How an iteration spends its budget: `full` (every candidate trains it all, the paper's
+    /// method) or `halving` (successive halving over the config's [search] rungs).
+    #[arg(long, value_enum)]
+    schedule: Option<sdkre::evolve::Schedule>,
     /// Run directory (default: runs/evolve-TASK-TIMESTAMP).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -112,6 +116,7 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
     set!(c.train.envs, a.envs);
     set!(c.jobs, a.jobs);
     set!(c.executor.kind, a.executor);
+    set!(c.search.schedule, a.schedule);
     if let Some(s) = a.seed {
         c.seed = s;
         c.train.seed = s;
@@ -259,10 +264,17 @@ pub fn run(a: EvolveArgs) -> Outcome {
             candidate,
             iterations,
         } => {
-            let b = multi.add(ProgressBar::new(iterations));
-            b.set_style(style("  training #{prefix} [{bar:20}] {pos}/{len} {msg}"));
-            b.set_prefix(candidate.to_string());
-            training.lock().expect("lock").insert(candidate, b);
+            let mut bars = training.lock().expect("lock");
+            // Successive halving trains a candidate rung by rung: one bar, lengthened.
+            match bars.get(&candidate) {
+                Some(b) => b.set_length(iterations),
+                None => {
+                    let b = multi.add(ProgressBar::new(iterations));
+                    b.set_style(style("  training #{prefix} [{bar:20}] {pos}/{len} {msg}"));
+                    b.set_prefix(candidate.to_string());
+                    bars.insert(candidate, b);
+                }
+            }
         }
         Event::TrainStep { candidate, tps } => {
             if let Some(b) = training.lock().expect("lock").get(&candidate) {
@@ -280,9 +292,13 @@ pub fn run(a: EvolveArgs) -> Outcome {
             if let Some(f) = r.fitness {
                 *bst = bst.max(f);
             }
+            let stopped = r
+                .stopped_at_rung
+                .map(|k| format!(", stopped after rung {k}"))
+                .unwrap_or_default();
             let line = match (&r.fitness, &r.error) {
                 (Some(f), _) => format!(
-                    "candidate {:>2}: TPS {f:>8.2}, {} unit(s)",
+                    "candidate {:>2}: TPS {f:>8.2}, {} unit(s){stopped}",
                     r.index,
                     r.units.len()
                 ),
@@ -358,6 +374,19 @@ fn print_summary(s: &Summary, dir: &std::path::Path) {
             r.times.score * 1e3,
             r.times.kb * 1e3,
             r.kb_records
+        );
+    }
+    let stopped: u32 = s.per_iteration.iter().map(|r| r.stopped).sum();
+    if stopped > 0 {
+        let steps: u64 = s.per_iteration.iter().map(|r| r.env_steps).sum();
+        let per: Vec<String> = s
+            .per_iteration
+            .iter()
+            .map(|r| format!("{} ({} stopped)", r.env_steps, r.stopped))
+            .collect();
+        println!(
+            "successive halving: {stopped} candidate(s) stopped at a rung; env-steps trained {steps} in all, per iteration {}",
+            per.join(", ")
         );
     }
     let repaired: u32 = s.per_iteration.iter().map(|r| r.repaired).sum();

@@ -9,6 +9,18 @@ use crate::evolve::{CandidateResult, Event, EvolveError, PromptFile, Run};
 use crate::sandbox::Sandbox;
 
 impl Run {
+    /// Candidates trained at once, of `n`: `jobs`, or one per core.
+    pub(super) fn jobs(&self, n: usize) -> usize {
+        if self.config.jobs == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.config.jobs
+        }
+        .min(n.max(1))
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub(super) fn run_local(
         &self,
@@ -20,14 +32,7 @@ impl Run {
         sandbox: &Sandbox,
         events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
-        let jobs = if self.config.jobs == 0 {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        } else {
-            self.config.jobs
-        }
-        .min(work.len().max(1));
+        let jobs = self.jobs(work.len());
         let next = AtomicUsize::new(0);
         let done: Mutex<Vec<(u32, Result<CandidateResult, EvolveError>)>> = Mutex::new(Vec::new());
         std::thread::scope(|s| {

@@ -5,13 +5,17 @@
 //! that in threads of this process; the Slurm executor ([`slurm`]) submits each candidate as a
 //! job running `sdkre candidate DIR ITER CAND` on a node that shares the run directory.
 
+mod halving;
 mod local;
 mod slurm;
+
+pub use halving::Rungs;
 
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use super::config::Schedule;
 use super::dir::{cand_dir, io, iter_dir, read_json, write_json};
 use super::propose::ReplyText;
 use super::repair::Repaired;
@@ -118,11 +122,17 @@ impl Run {
             write_json(&cand_dir(&self.dir, i, j).join("work.json"), &w)?;
             work.push((j, w));
         }
-        match self.config.executor.kind {
-            ExecutorKind::Local => {
+        match (self.config.executor.kind, self.config.search.schedule) {
+            (ExecutorKind::Local, Schedule::Full) => {
                 self.run_local(i, work, prompt, target, compiler, sandbox, events)
             }
-            ExecutorKind::Slurm => self.run_slurm(i, work, events),
+            (ExecutorKind::Local, Schedule::Halving) => {
+                self.run_halving(i, work, prompt, target, compiler, sandbox, events)
+            }
+            (ExecutorKind::Slurm, Schedule::Full) => self.run_slurm(i, work, events),
+            (ExecutorKind::Slurm, Schedule::Halving) => Err(EvolveError::Config(
+                "search.schedule = \"halving\" runs on the local executor only, for now".into(),
+            )),
         }
     }
 

@@ -343,6 +343,7 @@ impl Run {
             warnings: Vec::new(),
             edits: Vec::new(),
             repairs,
+            stopped_at_rung: None,
         };
         write_json(&cand_dir(&self.dir, i, j).join("result.json"), &res)?;
         Ok(res)

@@ -1,0 +1,234 @@
+//! Successive halving on the local executor (`[search] schedule = "halving"`).
+//!
+//! Every candidate is decoupled, compiled and loaded, then its training is a
+//! [`crate::trainer::Session`] kept in memory: all of them advance to the first rung (`jobs` at a
+//! time), the best `keep` fraction by the task's TPS there goes on, the rest stop and are scored
+//! on what they trained (`stopped_at_rung` in their `result.json`), and so on to the full
+//! budget. A session advanced to a rung and then further gives the rows of one trained there at
+//! once.
+//!
+//! Each rung's outcome is written as the iteration's `rungs.json` (the rungs done and the
+//! candidates still going), and every training is resumable (`state.json` at each rung), so a
+//! run stopped or killed mid-iteration resumes at the rung it was at: the candidates that
+//! stopped keep their results, the ones going on continue from their checkpoints (with fresh
+//! episodes, as any resumed training).
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+
+use super::Work;
+use crate::compiler::{Compiler, Target};
+use crate::evolve::candidate::{Ready, error};
+use crate::evolve::dir::{cand_dir, iter_dir, read_json, write_json};
+use crate::evolve::{CandidateError, CandidateResult, Event, EvolveError, PromptFile, Run};
+use crate::sandbox::Sandbox;
+use crate::trainer::{RunFiles, Session, TrainError};
+
+/// An iteration's progress through the rungs (`iter_NN/rungs.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rungs {
+    /// Rungs finished.
+    pub done: usize,
+    /// Iterations each rung trains to.
+    pub until: Vec<u64>,
+    /// The candidates going on after the last rung finished.
+    pub alive: Vec<u32>,
+    /// Each rung's TPS of every candidate that trained to it: (rung, candidate, TPS).
+    pub tps: Vec<(usize, u32, f64)>,
+}
+
+/// A candidate in training.
+struct Live {
+    j: u32,
+    cdir: PathBuf,
+    res: CandidateResult,
+    ready: Ready,
+    session: Session,
+}
+
+/// Runs `f` on every item, `jobs` at a time; the results in the items' order.
+fn in_parallel<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let n = items.len();
+    let queue = Mutex::new(items.into_iter().enumerate().collect::<Vec<_>>());
+    let done = Mutex::new(Vec::with_capacity(n));
+    std::thread::scope(|s| {
+        for _ in 0..jobs.clamp(1, n.max(1)) {
+            s.spawn(|| {
+                loop {
+                    let Some((k, item)) = queue.lock().expect("lock").pop() else {
+                        break;
+                    };
+                    let r = f(item);
+                    done.lock().expect("lock").push((k, r));
+                }
+            });
+        }
+    });
+    let mut done = done.into_inner().expect("lock");
+    done.sort_by_key(|(k, _)| *k);
+    done.into_iter().map(|(_, r)| r).collect()
+}
+
+fn train_error(e: TrainError) -> CandidateError {
+    error("train", e.category(), e)
+}
+
+impl Run {
+    /// Iteration `i`'s candidates by successive halving, in threads of this process.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn run_halving(
+        &self,
+        i: u32,
+        work: Vec<(u32, Work)>,
+        prompt: &PromptFile,
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        let jobs = self.jobs(work.len());
+        let search = &self.config.search;
+        let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
+        let until = search.rung_iterations(self.config.train.iterations());
+        let mut rungs: Rungs = read_json(&rungs_file)?.unwrap_or(Rungs {
+            done: 0,
+            until: until.clone(),
+            alive: Vec::new(),
+            tps: Vec::new(),
+        });
+        let resuming = rungs.done > 0;
+        // Decouple, compile and load every candidate, and start (or resume) its training.
+        let begun = in_parallel(jobs, work, |(j, w)| {
+            let r = self.begin_candidate(
+                i,
+                j,
+                w.reply,
+                &prompt.units,
+                w.repairs,
+                target,
+                compiler,
+                sandbox,
+            );
+            (j, r)
+        });
+        let mut out = Vec::new();
+        let mut live = Vec::new();
+        for (j, begun) in begun {
+            let (res, ready) = begun?;
+            let cdir = cand_dir(&self.dir, i, j);
+            let ready = match ready {
+                Ok(r) => r,
+                Err(e) => {
+                    out.push((j, self.end_candidate(&cdir, res, Err(e))?));
+                    continue;
+                }
+            };
+            let files = RunFiles {
+                resumable: true,
+                dir: cdir.clone(),
+            };
+            if resuming && !rungs.alive.contains(&j) {
+                // Stopped at an earlier rung before its result was written: scored on its log.
+                let res = match crate::trainer::resume::open(&cdir)
+                    .and_then(|r| Session::resumed(r, ready.reward.as_ref(), &files))
+                {
+                    Ok(s) => {
+                        let mut res = res;
+                        self.finish_candidate(&ready, &s.report(), &mut res);
+                        res.stopped_at_rung = Some(rungs.done as u32);
+                        self.end_candidate(&cdir, res, Ok(()))?
+                    }
+                    Err(e) => self.end_candidate(&cdir, res, Err(train_error(e)))?,
+                };
+                out.push((j, res));
+                continue;
+            }
+            let session = match crate::trainer::resume::open(&cdir) {
+                Ok(r) if resuming => Session::resumed(r, ready.reward.as_ref(), &files),
+                _ => Session::new(
+                    &self.training_config(i, j, 1),
+                    ready.reward.as_ref(),
+                    "reward.wasm",
+                    Some(&files),
+                ),
+            };
+            match session {
+                Ok(session) => live.push(Live {
+                    j,
+                    cdir,
+                    res,
+                    ready,
+                    session,
+                }),
+                Err(e) => out.push((j, self.end_candidate(&cdir, res, Err(train_error(e)))?)),
+            }
+        }
+        for r in rungs.done..until.len() {
+            let to = until[r];
+            let advanced = in_parallel(jobs, std::mem::take(&mut live), |mut l: Live| {
+                events(Event::Training {
+                    candidate: l.j,
+                    iterations: to,
+                });
+                let t = std::time::Instant::now();
+                let j = l.j;
+                let outcome = l
+                    .session
+                    .advance(l.ready.reward.as_mut(), to, &mut |row| {
+                        events(Event::TrainStep {
+                            candidate: j,
+                            tps: row.tps,
+                        })
+                    })
+                    .map_err(train_error);
+                l.res.times.train += t.elapsed().as_secs_f64();
+                (l, outcome)
+            });
+            let mut trained = Vec::new();
+            for (l, outcome) in advanced {
+                match outcome {
+                    Ok(()) => trained.push(l),
+                    Err(e) if e.category == "interrupted" => return Err(EvolveError::Interrupted),
+                    Err(e) => {
+                        let res = self.end_candidate(&l.cdir, l.res, Err(e))?;
+                        events(Event::Candidate(&res));
+                        out.push((l.j, res));
+                    }
+                }
+            }
+            let tps = |l: &Live| {
+                l.session
+                    .log()
+                    .last()
+                    .map_or(f64::NEG_INFINITY, |row| row.tps)
+            };
+            for l in &trained {
+                rungs.tps.push((r + 1, l.j, tps(l)));
+            }
+            // The best by TPS go on (ties: the lower candidate index); at the last rung all end.
+            trained.sort_by(|a, b| tps(b).total_cmp(&tps(a)).then(a.j.cmp(&b.j)));
+            let last = r + 1 == until.len();
+            let kept = if last { 0 } else { search.kept(trained.len()) };
+            let stopped = trained.split_off(kept.min(trained.len()));
+            for mut l in stopped {
+                let report = l.session.report();
+                self.finish_candidate(&l.ready, &report, &mut l.res);
+                if !last {
+                    l.res.stopped_at_rung = Some(r as u32 + 1);
+                }
+                let res = self.end_candidate(&l.cdir, l.res, Ok(()))?;
+                events(Event::Candidate(&res));
+                out.push((l.j, res));
+            }
+            live = trained;
+            rungs.done = r + 1;
+            rungs.alive = live.iter().map(|l| l.j).collect();
+            rungs.alive.sort_unstable();
+            write_json(&rungs_file, &rungs)?;
+        }
+        out.sort_by_key(|(j, _)| *j);
+        Ok(out)
+    }
+}
