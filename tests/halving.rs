@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crate::util::{ok, sdkre, tmp};
+use crate::util::{ok, run, sdkre, tmp};
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(
@@ -126,6 +126,18 @@ fn halving_stops_the_candidates_the_rule_says_and_resumes_the_others_exactly() {
         (3 + 3 + 5 + 10) * 4096,
         "two candidates to 3 iterations, one to 5, one to 10"
     );
+    // The report lists every candidate with the rung it stopped at.
+    ok(&["report", whole.to_str().unwrap()]);
+    let html = std::fs::read_to_string(whole.join("report/report.html")).unwrap();
+    assert!(html.contains("Candidates") && html.contains("3 candidate(s) stopped at a rung"));
+    assert_eq!(
+        html.matches("stopped after rung 1").count(),
+        2,
+        "two stop at the first rung"
+    );
+    assert_eq!(html.matches("stopped after rung 2").count(), 1);
+    assert!(html.contains(&format!("{winner} (best)")));
+
     // The winner's training, advanced rung by rung, is the training of its reward at once.
     let cdir = cand(&whole, winner);
     let at_once = d.path().join("at-once");
@@ -211,4 +223,58 @@ fn halving_stops_the_candidates_the_rule_says_and_resumes_the_others_exactly() {
         assert_eq!(resumed[..until], whole_rows[..until], "candidate {j}");
     }
     assert_eq!(json(&cut.join("summary.json"))["finished"], true);
+}
+
+#[test]
+fn compare_sets_full_and_halving_searches_side_by_side() {
+    let d = tmp();
+    let out = d.path().join("cmp");
+    let o = ok(&[
+        "compare",
+        "--task",
+        "cart-pole",
+        "--modes",
+        "sdkre",
+        "--schedule",
+        "full,halving",
+        "--seeds",
+        "1",
+        "--retrain",
+        "1",
+        "--episodes",
+        "2",
+        "--iterations",
+        "1",
+        "--samples",
+        "4",
+        "--train-steps",
+        "16384",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(
+        table.contains("| sdkre | 1 |") && table.contains("| sdkre+halving | 1 |"),
+        "{table}\n{}",
+        o.stdout
+    );
+    let full = json(&out.join("sdkre-seed1/iter_01/record.json"));
+    let halving = json(&out.join("sdkre-halving-seed1/iter_01/record.json"));
+    assert_eq!(full["stopped"], 0);
+    assert_eq!(halving["stopped"], 3, "4 -> 2 -> 1 over the default rungs");
+    assert!(halving["env_steps"].as_u64() < full["env_steps"].as_u64());
+    // A mode that names its schedule and --schedule together are refused.
+    let e = run(&[
+        "compare",
+        "--task",
+        "cart-pole",
+        "--modes",
+        "sdkre+halving",
+        "--schedule",
+        "full",
+        "--out",
+        d.path().join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(e.code, 2, "a usage error: {}", e.stderr);
+    assert!(e.stderr.contains("use one or the other"), "{}", e.stderr);
 }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{EvolveConfig, EvolveError, Mode, Summary};
+use super::{EvolveConfig, EvolveError, Mode, Schedule, Summary};
 use crate::core::score::Dim;
 use crate::core::stats::{Welch, mean, sample_std, welch};
 
@@ -97,25 +97,68 @@ pub struct ModeRow {
     pub corr_human: Option<f64>,
 }
 
-/// Checks a mode name.
-pub fn check_mode(mode: &str) -> Result<(), String> {
+/// A mode name and the search schedule it names: `MODE` (the base config's schedule),
+/// `MODE+full` or `MODE+halving`, so one comparison can set full and halving searches side by
+/// side (`sdkre compare --schedule full,halving`).
+pub fn split_mode(name: &str) -> Result<(&str, Option<Schedule>), String> {
+    let (mode, schedule) = match name.split_once('+') {
+        None => (name, None),
+        Some((m, "full")) => (m, Some(Schedule::Full)),
+        Some((m, "halving")) => (m, Some(Schedule::Halving)),
+        Some((_, other)) => {
+            return Err(format!(
+                "unknown schedule `{other}` in mode `{name}`; schedules are full, halving"
+            ));
+        }
+    };
     if MODES.contains(&mode) {
-        Ok(())
+        Ok((mode, schedule))
     } else {
         Err(format!(
-            "unknown mode `{mode}`; modes are {}",
+            "unknown mode `{mode}`; modes are {} (each may end in +full or +halving)",
             MODES.join(", ")
         ))
     }
 }
 
+/// Checks a mode name.
+pub fn check_mode(name: &str) -> Result<(), String> {
+    split_mode(name).map(|_| ())
+}
+
+/// The rows of `modes` under each of `schedules`: a mode as it is under `full` (the base config's
+/// default), `MODE+halving` under `halving`; schedules outer, so each schedule's rows are together.
+pub fn with_schedules(modes: &[String], schedules: &[Schedule]) -> Vec<String> {
+    schedules
+        .iter()
+        .flat_map(|s| {
+            modes.iter().map(move |m| match s {
+                Schedule::Full => m.clone(),
+                Schedule::Halving => format!("{m}+halving"),
+            })
+        })
+        .collect()
+}
+
+/// The mode the t-tests compare against: `sdkre` if listed, else the first SD-KRE row.
+pub fn reference(modes: &[String]) -> Option<&str> {
+    modes
+        .iter()
+        .find(|m| *m == "sdkre")
+        .or_else(|| modes.iter().find(|m| m.starts_with("sdkre+")))
+        .map(String::as_str)
+}
+
 /// The settings of `mode` with `seed`, from `base`.
-pub fn variant(base: &EvolveConfig, mode: &str, seed: u64) -> Result<EvolveConfig, String> {
-    check_mode(mode)?;
+pub fn variant(base: &EvolveConfig, name: &str, seed: u64) -> Result<EvolveConfig, String> {
+    let (mode, schedule) = split_mode(name)?;
     let mut c = base.clone();
     c.seed = seed;
     c.train.seed = seed;
     c.run_id = String::new();
+    if let Some(s) = schedule {
+        c.search.schedule = s;
+    }
     match mode {
         "sdkre" => c.mode = Mode::Sdkre,
         "eureka" => c.mode = Mode::Eureka,
@@ -140,7 +183,7 @@ impl CompareConfig {
                 out.push(RunSpec {
                     mode: m.clone(),
                     seed: s,
-                    dir: dir.join(format!("{m}-seed{s}")),
+                    dir: dir.join(format!("{}-seed{s}", m.replace('+', "-"))),
                     config: variant(&self.base, m, s)?,
                 });
             }
@@ -199,7 +242,8 @@ pub fn table(modes: &[String], figures: &[Figure]) -> Vec<ModeRow> {
             .collect();
         (!c.is_empty()).then(|| mean(&c))
     };
-    let reference = values("sdkre");
+    let reference_mode = reference(modes);
+    let reference = reference_mode.map(values).unwrap_or_default();
     modes
         .iter()
         .map(|m| {
@@ -209,7 +253,7 @@ pub fn table(modes: &[String], figures: &[Figure]) -> Vec<ModeRow> {
                 n: v.len(),
                 mean: mean(&v),
                 std: sample_std(&v),
-                vs_sdkre: if m == "sdkre" {
+                vs_sdkre: if Some(m.as_str()) == reference_mode {
                     None
                 } else {
                     welch(&v, &reference)
@@ -303,6 +347,65 @@ mod tests {
                 .unwrap_err()
                 .contains("unknown mode `fancy`")
         );
+    }
+
+    #[test]
+    fn a_schedule_suffix_sets_the_search_and_names_its_own_runs() {
+        let base = EvolveConfig::default();
+        let h = variant(&base, "eureka+halving", 1).unwrap();
+        assert_eq!(
+            (h.mode, h.search.schedule),
+            (Mode::Eureka, Schedule::Halving)
+        );
+        let mut halving_base = base.clone();
+        halving_base.search.schedule = Schedule::Halving;
+        let f = variant(&halving_base, "sdkre+full", 1).unwrap();
+        assert_eq!(f.search.schedule, Schedule::Full);
+        assert_eq!(
+            variant(&base, "sdkre", 1).unwrap().search.schedule,
+            Schedule::Full
+        );
+        let e = variant(&base, "sdkre+fast", 1).unwrap_err();
+        assert!(e.contains("unknown schedule `fast`"), "{e}");
+        let modes = with_schedules(
+            &["sdkre".to_string(), "human".to_string()],
+            &[Schedule::Full, Schedule::Halving],
+        );
+        assert_eq!(modes, ["sdkre", "human", "sdkre+halving", "human+halving"]);
+        let cmp = CompareConfig {
+            modes: modes.clone(),
+            seeds: 1,
+            retrain: 1,
+            episodes: 1,
+            base,
+        };
+        let dirs: Vec<_> = cmp
+            .runs(Path::new("c"))
+            .unwrap()
+            .into_iter()
+            .map(|r| r.dir)
+            .collect();
+        assert_eq!(
+            dirs,
+            [
+                "sdkre-seed1",
+                "human-seed1",
+                "sdkre-halving-seed1",
+                "human-halving-seed1"
+            ]
+            .map(|d| Path::new("c").join(d))
+        );
+        // Without a full-budget sdkre row, the halving one is the reference.
+        let only = vec!["human+halving".to_string(), "sdkre+halving".to_string()];
+        assert_eq!(reference(&only), Some("sdkre+halving"));
+        let figs = vec![
+            ("sdkre+halving".to_string(), 1, 5.0, None),
+            ("sdkre+halving".to_string(), 2, 6.0, None),
+            ("human+halving".to_string(), 1, 1.0, None),
+            ("human+halving".to_string(), 2, 2.0, None),
+        ];
+        let rows = table(&only, &figs);
+        assert!(rows[0].vs_sdkre.is_some() && rows[1].vs_sdkre.is_none());
     }
 
     #[test]

@@ -10,7 +10,7 @@ use crate::core::score::Tier;
 use crate::evolve::compare::{CompareConfig, FinalFigure, ModeRow};
 use crate::evolve::{EvolveConfig, StageTimes, Summary};
 
-fn read<T: for<'de> serde::Deserialize<'de>>(path: &Path) -> Result<T, ReportError> {
+pub(super) fn read<T: for<'de> serde::Deserialize<'de>>(path: &Path) -> Result<T, ReportError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| ReportError::Input(format!("{}: {e}", path.display())))?;
     serde_json::from_str(&text)
@@ -33,7 +33,7 @@ fn fmt(v: Option<f64>) -> String {
     v.map_or("-".into(), |v| format!("{v:.2}"))
 }
 
-fn text(t: impl Into<String>) -> Block {
+pub(super) fn text(t: impl Into<String>) -> Block {
     Block::Text(t.into())
 }
 
@@ -184,6 +184,7 @@ pub fn of_run(dir: &Path) -> Result<Report, ReportError> {
             }),
         ],
     });
+    sections.extend(super::candidates::section(dir, &cfg, &summary));
     sections.push(stage_times(&summary.times, &summary));
     sections.push(Section {
         heading: "Correlation with the human reward".into(),

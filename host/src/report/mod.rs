@@ -8,9 +8,12 @@
 //!   share of the run (Table 4). For a comparison: the Table 5 analogue, TPS against env-steps
 //!   of every mode's retrainings as mean ± 95 % confidence bands (Fig. 4), each mode's best TPS
 //!   per loop iteration, and each mode's correlation with the human reward (Fig. 5).
+//! - `candidates.rs` lists a halving run's candidates: what each trained and the rung it
+//!   stopped at.
 //! - `plot.rs` draws a [`Figure`] as SVG and PNG.
 //! - `html.rs` writes the page.
 
+mod candidates;
 mod collect;
 mod html;
 mod plot;

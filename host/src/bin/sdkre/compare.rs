@@ -17,14 +17,19 @@ pub struct CompareArgs {
     #[arg(long, required_unless_present = "resume")]
     task: Option<String>,
     /// Finish the comparison in this directory (finished runs are never redone).
-    #[arg(long, conflicts_with_all = ["task", "config", "modes", "seeds"])]
+    #[arg(long, conflicts_with_all = ["task", "config", "modes", "seeds", "schedule"])]
     resume: Option<PathBuf>,
-    /// Modes, comma-separated: sdkre, eureka, text2reward, human, no-decouple, no-kb, drop-s1..s4.
+    /// Modes, comma-separated: sdkre, eureka, text2reward, human, no-decouple, no-kb, drop-s1..s4;
+    /// each may end in `+halving` or `+full` to set its search schedule.
     #[arg(long, default_value = "sdkre,eureka,text2reward,human")]
     modes: String,
     /// Runs per mode.
     #[arg(long, default_value_t = 5)]
     seeds: u32,
+    /// Search schedules, comma-separated (full, halving): every mode is run under each, side by
+    /// side (rows `MODE` and `MODE+halving`). Default: the config's `[search] schedule`.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    schedule: Vec<sdkre::evolve::Schedule>,
     /// Fresh trainings of each run's best reward for its final figure.
     #[arg(long, default_value_t = 3)]
     retrain: u32,
@@ -92,8 +97,17 @@ fn new_comparison(a: &CompareArgs) -> Result<(PathBuf, CompareConfig), Failure> 
         base.executor.kind = v;
     }
     base.llm = base.llm.from_env();
+    let mut modes: Vec<String> = a.modes.split(',').map(|m| m.trim().to_string()).collect();
+    if !a.schedule.is_empty() {
+        if let Some(m) = modes.iter().find(|m| m.contains('+')) {
+            return Err(Failure::usage(format!(
+                "mode `{m}` names its schedule, and --schedule sets every mode's: use one or the other"
+            )));
+        }
+        modes = compare::with_schedules(&modes, &a.schedule);
+    }
     let cfg = CompareConfig {
-        modes: a.modes.split(',').map(|m| m.trim().to_string()).collect(),
+        modes,
         seeds: a.seeds,
         retrain: a.retrain,
         episodes: a.episodes,
