@@ -94,6 +94,8 @@ pub struct Received {
     pub headers: Vec<(String, String)>,
     /// The JSON body.
     pub body: serde_json::Value,
+    /// When it was read (its answer goes out after the canned response's delay).
+    pub at: std::time::SystemTime,
 }
 
 /// The running server.
@@ -152,6 +154,7 @@ impl Server {
                     line: line.trim().to_string(),
                     headers,
                     body,
+                    at: std::time::SystemTime::now(),
                 });
                 let path = line.split_whitespace().nth(1).unwrap_or("").to_string();
                 let c = match routes.iter().find(|(p, _)| *p == path) {

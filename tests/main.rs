@@ -22,4 +22,5 @@ mod robots;
 mod run_lock;
 mod sandbox;
 mod slurm;
+mod streaming;
 mod units;

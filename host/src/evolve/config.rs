@@ -102,6 +102,10 @@ pub struct SearchConfig {
     pub rungs: Vec<f64>,
     /// The fraction of candidates kept at each rung.
     pub keep: f64,
+    /// With a proposer whose samples are separate requests (an LLM endpoint with `use_n` off,
+    /// or one that ignores `n`), start each candidate's repair and training as soon as its
+    /// reply is in (local executor, full budgets).
+    pub stream: bool,
 }
 
 /// How the training budget is spent.
@@ -121,6 +125,7 @@ impl Default for SearchConfig {
             schedule: Schedule::Full,
             rungs: vec![0.125, 0.25, 0.5, 1.0],
             keep: 0.5,
+            stream: true,
         }
     }
 }

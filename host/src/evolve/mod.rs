@@ -8,6 +8,9 @@
 //! 4. `kb_update.rs`: the knowledge-base update;
 //! 5. `summary.rs`: the iteration's record, best tracking and the run summary.
 //!
+//! With a proposer whose samples are separate requests, stages 2 and 3 overlap per candidate
+//! (`stream.rs`): each candidate's repair and training start as soon as its reply is in.
+//!
 //! `config.rs` holds the run's settings, `records.rs` what it writes, `dir.rs` the run directory.
 //!
 //! Everything a run produces lives in its directory, written atomically, so a run killed at any
@@ -37,6 +40,7 @@ mod prompt;
 mod propose;
 mod records;
 mod repair;
+mod stream;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -219,18 +223,45 @@ impl Run {
                 .filter(|j| results[*j as usize].is_none())
                 .collect();
 
-            let t = Instant::now();
-            let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
-            it_times.propose += t.elapsed().as_secs_f64();
+            let done = if let Some(asker) = self.streams(proposer.asker()) {
+                // Proposing, repairing and training overlap: the propose time is the wait
+                // for the last answer.
+                let (done, timing) = self.stream_stage(
+                    asker,
+                    proposer.can_repair(),
+                    i,
+                    &prompt,
+                    &todo,
+                    &target,
+                    compiler,
+                    sandbox,
+                    events,
+                )?;
+                it_times.propose += timing.answers;
+                if let Some(first) = timing.first_training {
+                    events(Event::Note(format!(
+                        "streaming: the first training started {first:.1} s into the iteration, \
+                         the last reply came in at {:.1} s",
+                        timing.answers
+                    )));
+                }
+                done
+            } else {
+                let t = Instant::now();
+                let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
+                it_times.propose += t.elapsed().as_secs_f64();
 
-            let t = Instant::now();
-            let replies = self.repair_stage(proposer, i, &prompt, replies, &target, compiler)?;
-            it_times.repair += t.elapsed().as_secs_f64();
+                let t = Instant::now();
+                let replies =
+                    self.repair_stage(proposer, i, &prompt, replies, &target, compiler)?;
+                it_times.repair += t.elapsed().as_secs_f64();
 
-            if crate::util::stop::requested() {
-                return Err(EvolveError::Interrupted);
-            }
-            for (j, r) in self.execute(i, replies, &prompt, &target, compiler, sandbox, events)? {
+                if crate::util::stop::requested() {
+                    return Err(EvolveError::Interrupted);
+                }
+                self.execute(i, replies, &prompt, &target, compiler, sandbox, events)?
+            };
+            for (j, r) in done {
                 results[j as usize] = Some(r);
             }
             let results: Vec<CandidateResult> =

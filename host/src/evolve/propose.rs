@@ -32,18 +32,8 @@ impl Run {
         let mut replies = Vec::new();
         let mut missing = Vec::new();
         for &j in todo {
-            let cdir = cand_dir(&self.dir, i, j);
-            match read_text(&cdir.join("reply.md"))? {
-                Some(text) => {
-                    let meta: ReplyMeta = read_json(&cdir.join("usage.json"))?.unwrap_or_default();
-                    replies.push((
-                        j,
-                        Ok(ReplyText {
-                            text,
-                            truncated: meta.truncated,
-                        }),
-                    ))
-                }
+            match self.saved_reply(i, j)? {
+                Some(r) => replies.push((j, Ok(r))),
                 None => missing.push(j),
             }
         }
@@ -73,28 +63,51 @@ impl Run {
             proposer.propose(&req, &missing)
         };
         for (&j, p) in missing.iter().zip(proposals) {
-            let cdir = cand_dir(&self.dir, i, j);
-            let reply = match p {
-                Ok(p) => {
-                    write_bytes(&cdir.join("reply.md"), p.reply.as_bytes())?;
-                    if p.usage.is_some() || p.truncated {
-                        write_json(&cdir.join("usage.json"), &meta_of(&p))?;
-                    }
-                    Ok(ReplyText {
-                        text: p.reply,
-                        truncated: p.truncated,
-                    })
-                }
-                Err(e) => Err(CandidateError {
-                    stage: "propose".into(),
-                    category: e.category.clone(),
-                    message: e.message,
-                }),
-            };
-            replies.push((j, reply));
+            replies.push((j, self.save_proposal(i, j, p)?));
         }
         replies.sort_by_key(|(j, _)| *j);
         Ok(replies)
+    }
+
+    /// Candidate `j`'s reply saved by an earlier run, if any.
+    pub(super) fn saved_reply(&self, i: u32, j: u32) -> Result<Option<ReplyText>, EvolveError> {
+        let cdir = cand_dir(&self.dir, i, j);
+        let Some(text) = read_text(&cdir.join("reply.md"))? else {
+            return Ok(None);
+        };
+        let meta: ReplyMeta = read_json(&cdir.join("usage.json"))?.unwrap_or_default();
+        Ok(Some(ReplyText {
+            text,
+            truncated: meta.truncated,
+        }))
+    }
+
+    /// Saves a proposal as candidate `j`'s reply (`reply.md`, `usage.json`), or turns its
+    /// failure into the candidate's `propose` error.
+    pub(super) fn save_proposal(
+        &self,
+        i: u32,
+        j: u32,
+        p: Result<Proposal, ProposeError>,
+    ) -> Result<Reply, EvolveError> {
+        let cdir = cand_dir(&self.dir, i, j);
+        Ok(match p {
+            Ok(p) => {
+                write_bytes(&cdir.join("reply.md"), p.reply.as_bytes())?;
+                if p.usage.is_some() || p.truncated {
+                    write_json(&cdir.join("usage.json"), &meta_of(&p))?;
+                }
+                Ok(ReplyText {
+                    text: p.reply,
+                    truncated: p.truncated,
+                })
+            }
+            Err(e) => Err(CandidateError {
+                stage: "propose".into(),
+                category: e.category.clone(),
+                message: e.message,
+            }),
+        })
     }
 
     /// What human mode trains, as a reply: the baseline's source, or a note naming the

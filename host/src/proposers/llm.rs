@@ -388,9 +388,61 @@ pub fn parse_reply(text: &str) -> Reply {
     )
 }
 
+/// One request at a time from any thread (see [`crate::proposers::Asker`]): each call runs on a
+/// runtime and client of its own, so calls from several threads never share a connection pool.
+struct LlmAsker {
+    cfg: LlmConfig,
+    key: Option<String>,
+    url: String,
+}
+
+impl crate::proposers::Asker for LlmAsker {
+    fn ask(&self, messages: &[Message]) -> Result<Proposal, ProposeError> {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| err(format!("cannot start the HTTP runtime: {e}")))?;
+        let http = reqwest::Client::builder()
+            .timeout(Duration::from_secs(self.cfg.timeout_secs.max(1)))
+            .build()
+            .map_err(|e| err(format!("cannot build the HTTP client: {e}")))?;
+        let fut = chat(
+            http,
+            self.url.clone(),
+            self.key.clone(),
+            self.cfg.clone(),
+            messages.to_vec(),
+            1,
+        );
+        match rt.block_on(fut) {
+            Reply::Choices(c) => c
+                .into_iter()
+                .next()
+                .unwrap_or_else(|| Err(err("the endpoint returned no choice"))),
+            Reply::Failed(e) => Err(e),
+        }
+    }
+
+    fn concurrency(&self) -> usize {
+        self.cfg.concurrency.max(1)
+    }
+}
+
 impl Proposer for Llm {
     fn describe(&self) -> String {
         format!("LLM `{}` at {}", self.cfg.model, self.cfg.base_url)
+    }
+
+    /// Streaming asks one request per sample: with `use_n` off, or once the endpoint has been
+    /// seen to ignore `n` (every sample is then its own request anyway).
+    fn asker(&self) -> Option<std::sync::Arc<dyn crate::proposers::Asker>> {
+        (!self.cfg.use_n || self.n_honoured == Some(false)).then(|| {
+            std::sync::Arc::new(LlmAsker {
+                cfg: self.cfg.clone(),
+                key: self.key.clone(),
+                url: self.url(),
+            }) as std::sync::Arc<dyn crate::proposers::Asker>
+        })
     }
 
     fn propose(

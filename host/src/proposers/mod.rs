@@ -97,8 +97,24 @@ impl ProposeError {
     }
 }
 
+/// Asks for one reply at a time, from any thread: what streaming needs of a proposer whose
+/// samples are separate requests (an LLM endpoint asked without `n`), so each candidate's
+/// repair and training can start as soon as its own reply is in.
+pub trait Asker: Send + Sync {
+    /// One reply to `messages` (a prompt, or a conversation ending in a repair request).
+    fn ask(&self, messages: &[Message]) -> Result<Proposal, ProposeError>;
+    /// Requests in flight at once.
+    fn concurrency(&self) -> usize;
+}
+
 /// A source of candidate rewards.
 pub trait Proposer: Send {
+    /// An [`Asker`] for streaming, when this proposer's samples are separate requests (none by
+    /// default: the proposer answers whole batches).
+    fn asker(&self) -> Option<std::sync::Arc<dyn Asker>> {
+        None
+    }
+
     /// A one-line description for logs and summaries.
     fn describe(&self) -> String;
     /// Proposes the candidates numbered `indices` for `request`.

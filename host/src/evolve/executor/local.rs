@@ -10,7 +10,7 @@ use crate::sandbox::Sandbox;
 
 impl Run {
     /// Candidates trained at once, of `n`: `jobs`, or one per core.
-    pub(super) fn jobs(&self, n: usize) -> usize {
+    pub(in crate::evolve) fn jobs(&self, n: usize) -> usize {
         if self.config.jobs == 0 {
             std::thread::available_parallelism()
                 .map(|n| n.get())

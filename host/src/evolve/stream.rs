@@ -1,0 +1,269 @@
+//! Streaming (`[search] stream`, on by default): with a proposer whose samples are separate
+//! requests (an LLM endpoint asked without `n`), a candidate's checks, repair rounds and
+//! training start as soon as its own reply is in, instead of after all K replies.
+//!
+//! Two kinds of worker share one queue of work:
+//! - askers (the endpoint's `concurrency`) send the requests in the order they were queued: first
+//!   the candidates' proposals in candidate order, then each repair request as a check asks for
+//!   it;
+//! - builders (`jobs`) check a reply that came in (compile it as the candidate stage will) and
+//!   either queue its repair request or, once it compiles or its rounds are used up, train it.
+//!
+//! Each candidate sees what the batch path gives it: the same requests (prompt, reply, repair
+//! message), the same files (`reply.md`, `repair_N.*`, `work.json`, `result.json`) and the same
+//! result for the same replies; the knowledge base is still updated in candidate order after
+//! the whole iteration. Only the time the stages overlap changes.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Instant;
+
+use super::dir::{cand_dir, write_json};
+use super::executor::Work;
+use super::propose::Reply;
+use super::repair::{Repaired, Thread};
+use super::{CandidateResult, Event, EvolveError, PromptFile, Run};
+use crate::compiler::{Compiler, Target};
+use crate::proposers::{Asker, Message, Proposal, ProposeError};
+use crate::sandbox::Sandbox;
+
+/// A request waiting for an asker.
+enum Ask {
+    /// Candidate `j`'s first reply.
+    Propose(u32),
+    /// The open repair round of candidate `j`'s conversation.
+    Repair(u32, Vec<Message>),
+}
+
+/// A candidate whose latest reply is in, waiting for a builder.
+enum Built {
+    /// A reply without a conversation to repair (a failed proposal, or no repair rounds).
+    Plain(u32, Reply),
+    /// A conversation whose latest reply is to be checked.
+    Talk(Thread),
+}
+
+#[derive(Default)]
+struct Queues {
+    asks: VecDeque<Ask>,
+    built: VecDeque<Built>,
+    /// Conversations waiting for their repair answer.
+    waiting: BTreeMap<u32, Thread>,
+    /// Candidates not finished yet.
+    open: usize,
+    results: Vec<(u32, CandidateResult)>,
+    error: Option<EvolveError>,
+    /// When the last answer came in, and when the first training started.
+    last_answer: Option<Instant>,
+    first_training: Option<Instant>,
+}
+
+/// When an iteration's stages happened, for its stage times.
+pub(super) struct Timing {
+    /// Seconds from the start until the last answer (proposal or repair) came in.
+    pub(super) answers: f64,
+    /// Seconds from the start until the first training started (none if nothing trained).
+    pub(super) first_training: Option<f64>,
+}
+
+impl Run {
+    /// Iteration `i`'s candidates listed in `todo`, streamed: returns their results like the
+    /// batch path's `execute`.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn stream_stage(
+        &self,
+        asker: Arc<dyn Asker>,
+        can_repair: bool,
+        i: u32,
+        prompt: &PromptFile,
+        todo: &[u32],
+        target: &Target,
+        compiler: &Compiler,
+        sandbox: &Sandbox,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<(Vec<(u32, CandidateResult)>, Timing), EvolveError> {
+        let start = Instant::now();
+        let rounds = self.config.repair_rounds;
+        let repairs = can_repair && rounds > 0;
+        let mut q = Queues {
+            open: todo.len(),
+            ..Queues::default()
+        };
+        for &j in todo {
+            match self.saved_reply(i, j)? {
+                Some(r) if repairs => q.built.push_back(Built::Talk(Thread::new(j, prompt, r))),
+                Some(r) => q.built.push_back(Built::Plain(j, Ok(r))),
+                None => q.asks.push_back(Ask::Propose(j)),
+            }
+        }
+        let state = (Mutex::new(q), Condvar::new());
+        let fail = |q: &mut Queues, e: EvolveError| {
+            q.error.get_or_insert(e);
+        };
+        let stop = |q: &Queues| q.open == 0 || q.error.is_some() || crate::util::stop::requested();
+        let ask_one = |ask: &Ask| -> Result<Proposal, ProposeError> {
+            match ask {
+                Ask::Propose(_) => asker.ask(&prompt.messages),
+                Ask::Repair(_, messages) => asker.ask(messages),
+            }
+        };
+        std::thread::scope(|s| {
+            for _ in 0..asker.concurrency().min(todo.len().max(1)) {
+                s.spawn(|| {
+                    loop {
+                        let ask = {
+                            let mut q = state.0.lock().expect("lock");
+                            loop {
+                                if stop(&q) {
+                                    return;
+                                }
+                                if let Some(a) = q.asks.pop_front() {
+                                    break a;
+                                }
+                                q = state.1.wait(q).expect("lock");
+                            }
+                        };
+                        let answer = ask_one(&ask);
+                        let mut q = state.0.lock().expect("lock");
+                        q.last_answer = Some(Instant::now());
+                        match ask {
+                            Ask::Propose(j) => match self.save_proposal(i, j, answer) {
+                                Ok(Ok(r)) if repairs => {
+                                    q.built.push_back(Built::Talk(Thread::new(j, prompt, r)))
+                                }
+                                Ok(r) => q.built.push_back(Built::Plain(j, r)),
+                                Err(e) => fail(&mut q, e),
+                            },
+                            Ask::Repair(j, _) => {
+                                let mut t = q.waiting.remove(&j).expect("a waiting conversation");
+                                match self.take_answer(i, &mut t, answer) {
+                                    Ok(()) => q.built.push_back(Built::Talk(t)),
+                                    Err(e) => fail(&mut q, e),
+                                }
+                            }
+                        }
+                        state.1.notify_all();
+                    }
+                });
+            }
+            for _ in 0..self.jobs(todo.len()) {
+                s.spawn(|| {
+                    loop {
+                        let built = {
+                            let mut q = state.0.lock().expect("lock");
+                            loop {
+                                if stop(&q) {
+                                    return;
+                                }
+                                if let Some(b) = q.built.pop_front() {
+                                    break b;
+                                }
+                                q = state.1.wait(q).expect("lock");
+                            }
+                        };
+                        let (j, repaired) = match built {
+                            Built::Plain(j, reply) => (
+                                j,
+                                Repaired {
+                                    reply,
+                                    repairs: Vec::new(),
+                                },
+                            ),
+                            Built::Talk(mut t) => {
+                                let failing = if t.repairs.len() < rounds as usize {
+                                    self.check(&t.reply, prompt, target, compiler).err()
+                                } else {
+                                    None
+                                };
+                                match failing {
+                                    None => (t.j, t.repaired()),
+                                    Some(e) => {
+                                        let opened = self.open_round(i, &mut t, e);
+                                        let mut q = state.0.lock().expect("lock");
+                                        match opened {
+                                            // Answered by an earlier run: checked again.
+                                            Ok(true) => q.built.push_back(Built::Talk(t)),
+                                            Ok(false) => {
+                                                q.asks.push_back(Ask::Repair(
+                                                    t.j,
+                                                    t.messages.clone(),
+                                                ));
+                                                q.waiting.insert(t.j, t);
+                                            }
+                                            Err(e) => fail(&mut q, e),
+                                        }
+                                        state.1.notify_all();
+                                        continue;
+                                    }
+                                }
+                            }
+                        };
+                        let work = Work {
+                            reply: repaired.reply,
+                            repairs: repaired.repairs,
+                        };
+                        let r = write_json(&cand_dir(&self.dir, i, j).join("work.json"), &work)
+                            .and_then(|()| {
+                                state
+                                    .0
+                                    .lock()
+                                    .expect("lock")
+                                    .first_training
+                                    .get_or_insert_with(Instant::now);
+                                self.candidate_stage(
+                                    i,
+                                    j,
+                                    work.reply,
+                                    &prompt.units,
+                                    work.repairs,
+                                    1,
+                                    target,
+                                    compiler,
+                                    sandbox,
+                                    events,
+                                )
+                            });
+                        if let Ok(res) = &r {
+                            events(Event::Candidate(res));
+                        }
+                        let mut q = state.0.lock().expect("lock");
+                        match r {
+                            Ok(res) => {
+                                q.results.push((j, res));
+                                q.open -= 1;
+                            }
+                            Err(e) => fail(&mut q, e),
+                        }
+                        state.1.notify_all();
+                    }
+                });
+            }
+        });
+        let q = state.0.into_inner().expect("lock");
+        if let Some(e) = q.error {
+            return Err(e);
+        }
+        if crate::util::stop::requested() {
+            return Err(EvolveError::Interrupted);
+        }
+        let since = |t: Option<Instant>| t.map(|t| t.duration_since(start).as_secs_f64());
+        let timing = Timing {
+            answers: since(q.last_answer).unwrap_or(0.0),
+            first_training: since(q.first_training),
+        };
+        let mut results = q.results;
+        results.sort_by_key(|(j, _)| *j);
+        Ok((results, timing))
+    }
+
+    /// Whether iteration `i` streams, and with what: a proposer with an [`Asker`], the loop's
+    /// own modes (not human, which proposes nothing), the local executor and full budgets.
+    pub(super) fn streams(&self, asker: Option<Arc<dyn Asker>>) -> Option<Arc<dyn Asker>> {
+        let cfg = &self.config;
+        let local = cfg.executor.kind == super::ExecutorKind::Local;
+        let full = cfg.search.schedule == super::Schedule::Full;
+        (cfg.search.stream && local && full && cfg.mode != super::Mode::Human)
+            .then_some(asker)
+            .flatten()
+    }
+}
