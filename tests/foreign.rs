@@ -70,6 +70,37 @@ fn python_and_javascript_rewards_equal_the_rust_reward_bit_for_bit() {
 
 #[test]
 #[ignore = "needs tests/foreign/build.sh"]
+fn instantiating_has_its_own_wall_clock_limit_apart_from_a_calls() {
+    // Python's start-up runs tens of milliseconds of wasm (more on a loaded machine): a call's
+    // limit of 1 ms does not apply to it, and an instantiation limit of 0 ms stops it with a
+    // message naming the setting.
+    let quick_calls = SandboxLimits {
+        wall_clock_ms: 1,
+        ..SandboxLimits::default()
+    };
+    // Opening also calls `info`, which a 1 ms call limit may stop: what matters is that the
+    // start-up before it was not stopped.
+    if let Err(e) = open("cart_pole_py.wasm", quick_calls) {
+        assert!(
+            !e.contains("instantiation") && e.contains("`info` failed"),
+            "instantiation used the call's limit: {e}"
+        );
+    }
+    let no_start_up = SandboxLimits {
+        instantiate_ms: 0,
+        ..SandboxLimits::default()
+    };
+    let e = open("cart_pole_py.wasm", no_start_up)
+        .err()
+        .expect("stopped at instantiation");
+    assert!(
+        e.contains("instantiation ran past its wall-clock limit of 0 ms (sandbox.instantiate_ms)"),
+        "{e}"
+    );
+}
+
+#[test]
+#[ignore = "needs tests/foreign/build.sh"]
 fn the_fuel_of_an_sdkre_reward_is_not_enough_for_python_at_256_envs() {
     // Why foreign components get their own default: Python needs about 35,000 fuel per env.
     let mut limits = SandboxLimits::default();

@@ -20,6 +20,10 @@ pub struct SandboxLimits {
     pub max_table_elements: usize,
     /// Wall-clock limit of one call, in milliseconds (backstop for fuel).
     pub wall_clock_ms: u64,
+    /// Wall-clock limit of instantiating the component, in milliseconds: its start-up, which
+    /// for an interpreter compiled to wasm (componentize-py, QuickJS) is its initialisation and
+    /// takes far longer than a reward call, the more so on a loaded machine.
+    pub instantiate_ms: u64,
     /// Bytes of the guest's stderr kept for error messages.
     pub stderr_bytes: usize,
 }
@@ -39,6 +43,7 @@ impl Default for SandboxLimits {
             max_memory_bytes: 64 << 20,
             max_table_elements: 100_000,
             wall_clock_ms: 100,
+            instantiate_ms: 10_000,
             stderr_bytes: 16 << 10,
         }
     }

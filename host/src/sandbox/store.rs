@@ -117,6 +117,11 @@ pub(super) fn instantiate<W: World>(
         limits_cfg,
         sandbox.inner.options,
     )?;
+    if sandbox.inner.options.epoch {
+        // At least the limit (one tick more, as for calls); 0 stops the first wasm code run.
+        let ms = limits_cfg.instantiate_ms;
+        store.set_epoch_deadline(ms.div_ceil(TICK.as_millis() as u64) + u64::from(ms > 0));
+    }
     let world = match W::instantiate(pre, &mut store) {
         Ok(w) => w,
         Err(e) => {
@@ -125,6 +130,12 @@ pub(super) fn instantiate<W: World>(
                     limit_bytes: limits_cfg.max_memory_bytes,
                     detail: "at instantiation".into(),
                 });
+            }
+            if e.downcast_ref::<wasmtime::Trap>() == Some(&wasmtime::Trap::Interrupt) {
+                return Err(RewardError::load(format!(
+                    "instantiation ran past its wall-clock limit of {} ms (sandbox.instantiate_ms)",
+                    limits_cfg.instantiate_ms
+                )));
             }
             return Err(RewardError::load(format!("instantiation failed: {e:#}")));
         }
