@@ -94,7 +94,7 @@ fn instantiating_has_its_own_wall_clock_limit_apart_from_a_calls() {
         .err()
         .expect("stopped at instantiation");
     assert!(
-        e.contains("instantiation ran past its wall-clock limit of 0 ms (sandbox.instantiate_ms)"),
+        e.contains("instantiation ran past its wall-clock limit of 0 ms (limits.instantiate_ms)"),
         "{e}"
     );
 }

@@ -133,7 +133,7 @@ pub(super) fn instantiate<W: World>(
             }
             if e.downcast_ref::<wasmtime::Trap>() == Some(&wasmtime::Trap::Interrupt) {
                 return Err(RewardError::load(format!(
-                    "instantiation ran past its wall-clock limit of {} ms (sandbox.instantiate_ms)",
+                    "instantiation ran past its wall-clock limit of {} ms (limits.instantiate_ms)",
                     limits_cfg.instantiate_ms
                 )));
             }
