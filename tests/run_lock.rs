@@ -141,3 +141,89 @@ pub fn holder_pid(dir: &Path) -> Option<u32> {
         serde_json::from_str(&std::fs::read_to_string(dir.join("lock")).ok()?).ok()?;
     v["pid"].as_u64().map(|p| p as u32)
 }
+
+/// A `rustc` for the compiler that answers like the real one but, for a reward, writes its pid
+/// to `marker` and sleeps: the compile is caught in flight. `--print sysroot` names a sysroot of
+/// its own whose `bin/rustc` is this script, so the compiler keeps using it.
+fn sleeping_rustc(dir: &Path, marker: &Path) -> std::path::PathBuf {
+    let real = std::process::Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .unwrap();
+    let real = String::from_utf8(real.stdout).unwrap().trim().to_string();
+    let sysroot = dir.join("sysroot");
+    std::fs::create_dir_all(sysroot.join("bin")).unwrap();
+    std::os::unix::fs::symlink(Path::new(&real).join("lib"), sysroot.join("lib")).unwrap();
+    let script = sysroot.join("bin/rustc");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\n\
+             if [ \"$1 $2\" = '--print sysroot' ]; then echo '{}'; exit 0; fi\n\
+             case \" $* \" in *' glue.rs '*) echo $$ > '{}'; exec /bin/sleep 120;; esac\n\
+             exec '{real}/bin/rustc' \"$@\"\n",
+            sysroot.display(),
+            marker.display()
+        ),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    script
+}
+
+#[test]
+fn a_compiler_killed_by_the_stops_signal_leaves_no_result() {
+    // Under Slurm, `scancel` signals every process of the job: rustc dies with the candidate's
+    // stop request. That failure is the stop's, not the reward's: no result, so a resume
+    // compiles and trains the candidate again.
+    crate::util::compiler(); // the shared SDK, linked into this test's own cache
+    let d = tmp();
+    let cache = d.path().join("cache");
+    std::fs::create_dir_all(&cache).unwrap();
+    std::os::unix::fs::symlink(crate::util::cache().join("sdk"), cache.join("sdk")).unwrap();
+    let marker = d.path().join("rustc.pid");
+    let rustc = sleeping_rustc(d.path(), &marker);
+    let dir = d.path().join("run");
+    let log = d.path().join("log");
+    let f = std::fs::File::create(&log).unwrap();
+    let mut child = sdkre()
+        .env("SDKRE_CACHE", &cache)
+        .env("SDKRE_RUSTC", &rustc)
+        .args(["evolve", "--task", "cart-pole", "--iterations", "1"])
+        .args(["--samples", "1", "--train-steps", "20000", "--out"])
+        .arg(&dir)
+        .stdout(Stdio::from(f.try_clone().unwrap()))
+        .stderr(Stdio::from(f))
+        .spawn()
+        .unwrap();
+    wait_for("the reward's compile", || {
+        std::fs::read_to_string(&marker).is_ok_and(|t| t.ends_with('\n'))
+    });
+    signal(&child, "-INT");
+    let pid = std::fs::read_to_string(&marker).unwrap();
+    let st = std::process::Command::new("kill")
+        .args(["-TERM", pid.trim()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let st = child.wait().unwrap();
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(st.code(), Some(1), "{text}");
+    assert!(text.contains("error[interrupted]"), "{text}");
+    assert_eq!(results(&dir, 1), 0, "{text}");
+
+    // Resumed with the real compiler, the candidate is compiled and trained.
+    let done = sdkre()
+        .env("SDKRE_CACHE", &cache)
+        .args(["evolve", "--resume"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    assert_eq!(results(&dir, 1), 1);
+}

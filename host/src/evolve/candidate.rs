@@ -180,7 +180,9 @@ impl Run {
     }
 
     /// Records how a candidate ended in its `result.json`; a stop request leaves no result, so a
-    /// resume trains it again.
+    /// resume trains it again. So does any failure while a stop is under way: the signal that
+    /// stops the run may have reached the candidate's tools too (`scancel` signals every process
+    /// of a Slurm job, rustc included), and a compiler killed that way says nothing of the reward.
     pub(super) fn end_candidate(
         &self,
         cdir: &Path,
@@ -188,7 +190,8 @@ impl Run {
         outcome: Result<(), CandidateError>,
     ) -> Result<CandidateResult, EvolveError> {
         if let Err(e) = outcome {
-            if e.stage == "train" && e.category == "interrupted" {
+            if (e.stage == "train" && e.category == "interrupted") || crate::util::stop::requested()
+            {
                 return Err(EvolveError::Interrupted);
             }
             res.error = Some(e);
