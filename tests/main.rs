@@ -9,6 +9,7 @@ mod compiler;
 mod embed;
 mod evolve;
 mod foreign;
+mod gymnasium;
 mod halving;
 mod hands;
 mod layout;

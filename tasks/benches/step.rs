@@ -18,7 +18,7 @@ fn step(c: &mut Criterion) {
             .map_or(task.clone(), |s| s.to_string_lossy().into());
         let mut g = c.benchmark_group(format!("step/{name}"));
         for (n, threads) in [(1usize, 1usize), (64, 1), (1024, 1), (64, 2), (1024, 2)] {
-            let mut t = def.make(n, threads);
+            let mut t = def.make(n, threads).unwrap();
             t.reset(0);
             let ad = t.spec().act_dim;
             let actions: Vec<f32> = (0..n * ad)

@@ -22,7 +22,7 @@ fn main() {
         .map(|a| a.parse().expect("actions are numbers"))
         .collect();
     assert_eq!(action.len(), def.spec.act_dim, "one value per action");
-    let mut t = def.make(1, 1);
+    let mut t = def.make(1, 1).expect("task");
     t.reset(0);
     let mut out = StepResult::default();
     let ow = def.spec.obs_width();

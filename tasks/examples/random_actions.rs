@@ -12,19 +12,18 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let task = args.next().unwrap_or_else(|| "humanoid".into());
     let scale: f32 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1.0);
-    let def = match sdkre_tasks::resolve(&task) {
-        Ok(d) => d,
+    let n = 30;
+    let mut t = match sdkre_tasks::resolve(&task).and_then(|d| d.make(n, 2)) {
+        Ok(t) => t,
         Err(e) => {
             eprintln!("error[task]: {e}");
             std::process::exit(1);
         }
     };
-    let n = 30;
-    let mut t = def.make(n, 2);
     t.reset(3);
     let mut out = StepResult::default();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    let ad = def.spec.act_dim;
+    let ad = t.spec().act_dim;
     let (mut episodes, mut lengths, mut running) = (0u64, 0u64, vec![0u64; n]);
     let start = std::time::Instant::now();
     for _ in 0..300 {

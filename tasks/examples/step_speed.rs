@@ -19,7 +19,7 @@ fn main() {
     let n: usize = a[1].parse().expect("ENVS");
     let threads: usize = a[2].parse().expect("THREADS");
     let steps: usize = a[3].parse().expect("STEPS");
-    let mut t = def.make(n, threads);
+    let mut t = def.make(n, threads).expect("task");
     t.reset(1);
     let ad = def.spec.act_dim;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);

@@ -11,6 +11,7 @@
 
 pub mod ball_balance;
 pub mod cart_pole;
+pub mod gym;
 pub mod quadcopter;
 pub mod robot;
 pub mod scene;
@@ -92,6 +93,9 @@ pub enum TaskError {
     /// A task file (or its model) that cannot be used.
     #[error("{0}")]
     File(#[from] TaskFileError),
+    /// A Gymnasium environment that cannot be started, does not match its task file, or failed.
+    #[error("{0}")]
+    Gym(String),
 }
 
 /// A batch of environments of one task.
@@ -133,6 +137,7 @@ pub struct TaskDef {
 enum Maker {
     BuiltIn(fn(usize, usize) -> Box<dyn Task>),
     Robot(Arc<robot::RobotDef>),
+    Gym(Arc<gym::GymDef>),
 }
 
 impl std::fmt::Debug for TaskDef {
@@ -145,10 +150,12 @@ impl std::fmt::Debug for TaskDef {
 }
 
 impl TaskDef {
-    /// `n_envs` environments stepped on `threads` threads.
-    pub fn make(&self, n_envs: usize, threads: usize) -> Box<dyn Task> {
-        match &self.maker {
+    /// `n_envs` environments stepped on `threads` threads (a Gymnasium task: in as many
+    /// Python processes, which can fail to start).
+    pub fn make(&self, n_envs: usize, threads: usize) -> Result<Box<dyn Task>, TaskError> {
+        Ok(match &self.maker {
             Maker::BuiltIn(f) => f(n_envs, threads),
+            Maker::Gym(def) => Box::new(gym::GymTask::new(def, n_envs, threads)?),
             Maker::Robot(def) => {
                 let def = def.clone();
                 let t = VecTask::with(def.spec.clone(), def.tps_agg(), n_envs, threads, || {
@@ -160,6 +167,36 @@ impl TaskDef {
                     Box::new(t)
                 }
             }
+        })
+    }
+
+    /// For a Gymnasium task, starts its environment once and checks it against the task file
+    /// (sizes, bounds, episode length), so a mismatch is refused before any training; other
+    /// tasks have nothing to check.
+    pub fn probe(&self) -> Result<(), TaskError> {
+        match &self.maker {
+            Maker::Gym(def) => gym::probe(def).map(|_| ()),
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether it is a Gymnasium environment (stepped in Python, not drawn by `render`).
+    pub fn is_gym(&self) -> bool {
+        matches!(self.maker, Maker::Gym(_))
+    }
+
+    fn gym(def: gym::GymDef) -> TaskDef {
+        TaskDef {
+            spec: def.spec.clone(),
+            source: def.path.display().to_string(),
+            train: def.file.train.clone(),
+            offline: def
+                .file
+                .offline
+                .iter()
+                .map(|u| (u.name.clone(), u.body.clone()))
+                .collect(),
+            maker: Maker::Gym(Arc::new(def)),
         }
     }
 
@@ -313,6 +350,9 @@ pub fn resolve(name: &str) -> Result<TaskDef, TaskError> {
         "quadcopter" => Ok(built_in::<quadcopter::Quadcopter>()),
         n if n.ends_with(".toml") => {
             let path = Path::new(n);
+            if is_gym_file(path) {
+                return Ok(TaskDef::gym(gym::file::load(path)?));
+            }
             let def = robot::load(path)?;
             Ok(TaskDef::robot(Arc::new(def), path.display().to_string()))
         }
@@ -320,9 +360,18 @@ pub fn resolve(name: &str) -> Result<TaskDef, TaskError> {
     }
 }
 
+/// Whether the task file at `path` describes a Gymnasium environment (it has a `[gymnasium]`
+/// table); a file that cannot be read or parsed is left to the robot loader's messages.
+fn is_gym_file(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("gymnasium"))
+}
+
 /// Builds `n_envs` environments of the named task on `threads` threads.
 pub fn make(name: &str, n_envs: usize, threads: usize) -> Result<Box<dyn Task>, TaskError> {
-    Ok(resolve(name)?.make(n_envs, threads))
+    resolve(name)?.make(n_envs, threads)
 }
 
 /// A task stepped with actions drawn uniformly from [-1, 1]: the rollouts `sdkre eval`, the

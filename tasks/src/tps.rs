@@ -3,16 +3,54 @@
 
 use std::collections::VecDeque;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// How per-step performance values make one episode's TPS.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TpsAgg {
     /// The sum over the episode (a value of 1 per step gives the episode length).
     Sum,
     /// The mean over the episode's steps.
     Mean,
+    /// The value of the episode's last step.
+    Last,
+    /// The largest value of the episode's steps.
+    Max,
+}
+
+/// One episode's per-step values so far, aggregated as any [`TpsAgg`] asks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EpisodeAcc {
+    sum: f64,
+    steps: u32,
+    last: f64,
+    max: f64,
+}
+
+impl EpisodeAcc {
+    /// Adds one step's value.
+    pub fn push(&mut self, v: f64) {
+        self.max = if self.steps == 0 { v } else { self.max.max(v) };
+        self.sum += v;
+        self.last = v;
+        self.steps += 1;
+    }
+
+    /// The episode's TPS so far (0 before its first step).
+    pub fn value(&self, agg: TpsAgg) -> f64 {
+        match agg {
+            TpsAgg::Sum => self.sum,
+            TpsAgg::Mean => self.sum / f64::from(self.steps.max(1)),
+            TpsAgg::Last => self.last,
+            TpsAgg::Max => self.max,
+        }
+    }
+
+    /// Steps so far.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
 }
 
 /// The mean TPS of the most recent finished episodes.
@@ -67,5 +105,22 @@ mod tests {
         }
         assert_eq!(t.mean(), Some(30.0));
         assert_eq!(t.total(), 4);
+    }
+
+    #[test]
+    fn an_episode_aggregates_its_steps_four_ways() {
+        let mut e = EpisodeAcc::default();
+        assert_eq!(e.value(TpsAgg::Mean), 0.0);
+        for v in [-2.0, 5.0, 1.0] {
+            e.push(v);
+        }
+        assert_eq!(e.value(TpsAgg::Sum), 4.0);
+        assert_eq!(e.value(TpsAgg::Mean), 4.0 / 3.0);
+        assert_eq!(e.value(TpsAgg::Last), 1.0);
+        assert_eq!(e.value(TpsAgg::Max), 5.0);
+        assert_eq!(e.steps(), 3);
+        let mut neg = EpisodeAcc::default();
+        neg.push(-3.0);
+        assert_eq!(neg.value(TpsAgg::Max), -3.0, "the max of negative values");
     }
 }

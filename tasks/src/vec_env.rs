@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use crate::scene::Scene;
 use crate::spec::TaskSpec;
-use crate::tps::{TpsAgg, TpsTracker};
+use crate::tps::{EpisodeAcc, TpsAgg, TpsTracker};
 use crate::{Done, StepResult, Task, TaskError, TaskStats};
 
 /// Random number generator of one environment.
@@ -59,7 +59,7 @@ struct Slot<E> {
     clamped: Vec<f32>,
     rng: EnvRng,
     steps: u32,
-    perf_sum: f64,
+    perf: EpisodeAcc,
     /// TPS of the episode that ended in the last step.
     ended: Option<f64>,
     blown_up: bool,
@@ -69,14 +69,11 @@ impl<E: Env> Slot<E> {
     fn reset(&mut self) {
         self.env.reset(&mut self.rng);
         self.steps = 0;
-        self.perf_sum = 0.0;
+        self.perf = EpisodeAcc::default();
     }
 
     fn episode_tps(&self, agg: TpsAgg) -> f64 {
-        match agg {
-            TpsAgg::Sum => self.perf_sum,
-            TpsAgg::Mean => self.perf_sum / f64::from(self.steps.max(1)),
-        }
+        self.perf.value(agg)
     }
 
     /// One step: writes the reward row (post-step observation, then the action) and the next
@@ -122,7 +119,7 @@ impl<E: Env> Slot<E> {
         self.env.observe(&mut row[..fw]);
         row[fw..].copy_from_slice(a);
         self.steps += 1;
-        self.perf_sum += self.env.perf();
+        self.perf.push(self.env.perf());
         let done = if self.env.terminated() {
             Done::Terminated
         } else if self.steps >= spec.max_episode_steps {
@@ -179,7 +176,7 @@ impl<E: Env> VecTask<E> {
                 clamped: Vec::with_capacity(spec.act_dim),
                 rng: EnvRng::seed_from_u64(0),
                 steps: 0,
-                perf_sum: 0.0,
+                perf: EpisodeAcc::default(),
                 ended: None,
                 blown_up: false,
             })

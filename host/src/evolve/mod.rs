@@ -86,7 +86,10 @@ impl Run {
                 dir.display()
             )));
         }
-        sdkre_tasks::resolve(&config.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        let def =
+            sdkre_tasks::resolve(&config.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        def.probe()
+            .map_err(|e| EvolveError::Config(e.to_string()))?;
         config.train.task = config.task.clone();
         config
             .train
@@ -97,9 +100,10 @@ impl Run {
             config.iterations = 1;
         }
         if config.run_id.is_empty() {
+            // A task file is named by its task's name, not its path.
             config.run_id = format!(
                 "{}-{}-{}",
-                config.task,
+                def.spec.name,
                 crate::core::kb::now(),
                 std::process::id()
             );

@@ -104,7 +104,15 @@ pub fn gif(policy: &Policy, out: &Path, opts: &GifOptions) -> Result<GifReport, 
             "a GIF needs at least 16 x 16 pixels and one frame".into(),
         ));
     }
-    let mut task = sdkre_tasks::make(&policy.task, 1, 1).map_err(TrainError::from)?;
+    let def = sdkre_tasks::resolve(&policy.task).map_err(TrainError::from)?;
+    if def.is_gym() {
+        return Err(RenderError::Options(format!(
+            "{} is a Gymnasium environment, which sdkre does not draw: render it with the \
+             environment's own `render_mode`",
+            policy.task
+        )));
+    }
+    let mut task = def.make(1, 1).map_err(TrainError::from)?;
     let spec = task.spec().clone();
     policy.fits(&spec)?;
     let every = if opts.every > 0 {

@@ -17,13 +17,35 @@ use super::{RobotDef, TaskFileError};
 use crate::spec::{Field, FieldKind, TaskSpec};
 
 /// Where in the task file's text things are, for messages.
-pub(super) struct Lines<'a> {
+pub(crate) struct Lines<'a> {
     file: String,
     text: &'a str,
 }
 
-impl Lines<'_> {
-    pub(super) fn at(&self, line: u32, message: String) -> TaskFileError {
+impl<'a> Lines<'a> {
+    /// The text of the file at `path`.
+    pub(crate) fn new(path: &Path, text: &'a str) -> Lines<'a> {
+        Lines {
+            file: path.display().to_string(),
+            text,
+        }
+    }
+
+    /// A TOML error of the whole document, at its line.
+    pub(crate) fn toml(&self, e: &toml::de::Error) -> TaskFileError {
+        let line = e
+            .span()
+            .map(|s| {
+                self.text[..s.start.min(self.text.len())]
+                    .matches('\n')
+                    .count() as u32
+                    + 1
+            })
+            .unwrap_or(1);
+        self.at(line, e.message().trim().to_string())
+    }
+
+    pub(crate) fn at(&self, line: u32, message: String) -> TaskFileError {
         TaskFileError {
             file: self.file.clone(),
             line,
@@ -32,7 +54,7 @@ impl Lines<'_> {
     }
 
     /// The line of the first place a value is written (quoted).
-    pub(super) fn of(&self, value: &str) -> u32 {
+    pub(crate) fn of(&self, value: &str) -> u32 {
         let quoted = format!("\"{value}\"");
         self.text
             .find(&quoted)
@@ -41,7 +63,7 @@ impl Lines<'_> {
     }
 
     /// The line of the first line starting with `key`.
-    pub(super) fn key(&self, key: &str) -> u32 {
+    pub(crate) fn key(&self, key: &str) -> u32 {
         self.text
             .lines()
             .position(|l| l.trim_start().starts_with(key))
@@ -497,14 +519,14 @@ pub fn parse_with(
     })
 }
 
-fn valid_task_name(n: &str) -> bool {
+pub(crate) fn valid_task_name(n: &str) -> bool {
     !n.is_empty()
         && n.len() <= 64
         && n.bytes()
             .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == b'-')
 }
 
-fn valid_field_name(n: &str) -> bool {
+pub(crate) fn valid_field_name(n: &str) -> bool {
     const KEYWORDS: &[&str] = &[
         "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn",
         "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref",

@@ -20,7 +20,7 @@ mod collide;
 mod drive;
 mod env;
 pub mod file;
-mod load;
+pub(crate) mod load;
 mod manip;
 pub mod mjcf;
 mod observe;

@@ -15,7 +15,7 @@ use crate::{Done, StepResult, Task};
 fn def_of(name: &str) -> Arc<RobotDef> {
     match crate::resolve(name).unwrap().maker {
         crate::Maker::Robot(d) => d,
-        crate::Maker::BuiltIn(_) => panic!("{name} is not a robot task"),
+        _ => panic!("{name} is not a robot task"),
     }
 }
 
@@ -256,7 +256,7 @@ fn runs_repeat_per_seed_and_across_threads() {
     for name in ["ant", "humanoid"] {
         let d = crate::resolve(name).unwrap();
         let run = |seed: u64, threads: usize| {
-            let mut t = d.make(3, threads);
+            let mut t = d.make(3, threads).unwrap();
             t.reset(seed);
             let mut rng = EnvRng::seed_from_u64(11);
             let mut out = StepResult::default();

@@ -50,7 +50,7 @@ fn allegro_hand_has_the_papers_sizes() {
 
 fn random_episode_stats(task: &str, envs: usize, steps: usize) -> (u64, u64) {
     let d = crate::resolve(task).unwrap();
-    let mut t = d.make(envs, 2);
+    let mut t = d.make(envs, 2).unwrap();
     t.reset(7);
     let mut out = StepResult::default();
     let mut rng = EnvRng::seed_from_u64(7);
@@ -73,7 +73,7 @@ fn the_shadow_hand_does_not_blow_up_under_random_actions() {
 /// With every target held at mid-range, how many of `envs` episodes drop the cube.
 fn drops_holding_still(task: &str, envs: usize) -> usize {
     let d = crate::resolve(task).unwrap();
-    let mut t = d.make(envs, 2);
+    let mut t = d.make(envs, 2).unwrap();
     t.reset(11);
     let mut out = StepResult::default();
     let a = vec![0.0; envs * d.spec.act_dim];

@@ -48,6 +48,7 @@ pub fn task_def(task: &str) -> Result<sdkre_tasks::TaskDef, Failure> {
 pub fn task_failure(e: sdkre_tasks::TaskError) -> Failure {
     match e {
         sdkre_tasks::TaskError::File(f) => Failure::work("task", f),
+        sdkre_tasks::TaskError::Gym(m) => Failure::work("task", m),
         e => Failure::usage(e),
     }
 }

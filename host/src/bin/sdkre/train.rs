@@ -6,7 +6,8 @@ use clap::Args;
 use serde_json::json;
 
 use super::common::{
-    Failure, Outcome, canonical_task, layered_config, open_reward, print_json, task_def, train_bar,
+    Failure, Outcome, canonical_task, layered_config, open_reward, print_json, task_def,
+    task_failure, train_bar,
 };
 use sdkre::sandbox::SandboxLimits;
 use sdkre::trainer::{self, RunFiles, TrainConfig};
@@ -92,6 +93,9 @@ pub fn run(a: TrainArgs) -> Outcome {
         cfg.threads = v;
     }
     cfg.check().map_err(Failure::usage)?;
+    // A Gymnasium environment that does not start or match its file is refused here, before
+    // anything of the run is written.
+    def.probe().map_err(task_failure)?;
     if a.out.join("log.jsonl").exists() && !a.force {
         return Err(Failure::usage(format!(
             "{} already holds a training run; pass --force to replace it, or pick another --out",
