@@ -2,31 +2,31 @@
 //! InvertedPendulum-v5 from `examples/gymnasium/` under `evolve` (offline proposer) and `train`,
 //! and the test environment `tests/gymnasium/toy.py` for what sdkre sends and reads (scaled
 //! actions, `info` fields, an `info` TPS and its aggregation) and for each refusal and failure.
-//! They need an interpreter with `gymnasium[mujoco]`: `SDKRE_PYTHON`, or the venv that
-//! `tests/gymnasium/setup.sh` makes (`.ci/run` runs it, then these with `--ignored`).
+//! They need an interpreter with `gymnasium[mujoco]` and the sdkre package: `SDKRE_PYTHON`, or
+//! the venv that `tests/pyvenv.sh` makes (`.ci/run` runs it, then these with `--ignored`).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::util::{Out, root, sdkre, tmp};
 
-fn python() -> PathBuf {
+pub fn python() -> PathBuf {
     let p = std::env::var_os("SDKRE_PYTHON")
         .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target/gymvenv/bin/python"));
+        .unwrap_or_else(|| root().join("target/pyvenv/bin/python"));
     let ready = Command::new(&p)
         .args(["-c", "import gymnasium, mujoco"])
         .status()
         .is_ok_and(|s| s.success());
     assert!(
         ready,
-        "{} cannot import gymnasium and mujoco: run tests/gymnasium/setup.sh (or set SDKRE_PYTHON)",
+        "{} cannot import gymnasium and mujoco: run tests/pyvenv.sh (or set SDKRE_PYTHON)",
         p.display()
     );
     p
 }
 
-fn gym(args: &[&str]) -> Out {
+pub fn gym(args: &[&str]) -> Out {
     let o = sdkre()
         .env("SDKRE_PYTHON", python())
         .args(args)
@@ -39,7 +39,7 @@ fn gym(args: &[&str]) -> Out {
     }
 }
 
-fn gym_ok(args: &[&str]) -> Out {
+pub fn gym_ok(args: &[&str]) -> Out {
     let o = gym(args);
     assert_eq!(
         o.code, 0,
@@ -49,16 +49,16 @@ fn gym_ok(args: &[&str]) -> Out {
     o
 }
 
-fn file(rel: &str) -> String {
+pub fn file(rel: &str) -> String {
     root().join(rel).display().to_string()
 }
 
-fn json(p: &Path) -> serde_json::Value {
+pub fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{p:?}: {e}")))
         .unwrap()
 }
 
-fn log_rows(dir: &Path) -> Vec<serde_json::Value> {
+pub fn log_rows(dir: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(dir.join("log.jsonl"))
         .unwrap()
         .lines()
@@ -67,7 +67,7 @@ fn log_rows(dir: &Path) -> Vec<serde_json::Value> {
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn evolve_on_gymnasiums_inverted_pendulum_trains_scores_and_fills_the_kb() {
     let d = tmp();
     let out = d.path().join("run");
@@ -128,7 +128,7 @@ fn evolve_on_gymnasiums_inverted_pendulum_trains_scores_and_fills_the_kb() {
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn sdkres_ppo_balances_the_inverted_pendulum_past_gymnasiums_threshold_in_300k_steps() {
     let d = tmp();
     let out = d.path().join("train");
@@ -154,7 +154,7 @@ fn sdkres_ppo_balances_the_inverted_pendulum_past_gymnasiums_threshold_in_300k_s
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn the_reward_row_holds_the_fields_info_and_the_action_the_env_got_scaled() {
     let d = tmp();
     let out = d.path().join("toy");
@@ -193,7 +193,7 @@ fn the_reward_row_holds_the_fields_info_and_the_action_the_env_got_scaled() {
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn the_tps_aggregates_the_episode_as_the_file_says() {
     let d = tmp();
     let base = std::fs::read_to_string(root().join("tests/gymnasium/toy.toml")).unwrap();
@@ -232,7 +232,7 @@ fn the_tps_aggregates_the_episode_as_the_file_says() {
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn a_file_that_does_not_match_its_environment_is_refused_before_training() {
     let d = tmp();
     let out = d.path().join("narrow");
@@ -307,7 +307,7 @@ fn a_file_that_does_not_match_its_environment_is_refused_before_training() {
 }
 
 #[test]
-#[ignore = "needs gymnasium[mujoco]: tests/gymnasium/setup.sh"]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
 fn an_environment_that_raises_is_the_candidates_error_and_the_run_goes_on() {
     let d = tmp();
     let out = d.path().join("train");

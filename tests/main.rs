@@ -24,4 +24,5 @@ mod run_lock;
 mod sandbox;
 mod slurm;
 mod streaming;
+mod trainer_command;
 mod units;

@@ -119,6 +119,18 @@ pub trait Task: Send {
     fn scene(&self, env: usize) -> scene::Scene;
 }
 
+/// A task file's `[trainer]`: the command (placeholders unreplaced), its time limit, and the
+/// directory it runs in (the task file's).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Trainer {
+    /// Program and arguments, with `{reward}`, `{out}`, `{steps}`, `{seed}`, `{task}`.
+    pub command: Vec<String>,
+    /// Seconds before the command is stopped.
+    pub timeout_secs: u64,
+    /// Where it runs: the task file's directory.
+    pub dir: std::path::PathBuf,
+}
+
 /// A task ready to be built: its spec, what its file says besides, and how to make batches.
 #[derive(Clone)]
 pub struct TaskDef {
@@ -130,6 +142,8 @@ pub struct TaskDef {
     pub train: Option<toml::Table>,
     /// The offline proposer's unit library of its task file: (name, expression).
     pub offline: Vec<(String, String)>,
+    /// The task file's own training command, which trains its candidates instead of sdkre's PPO.
+    pub trainer: Option<Trainer>,
     maker: Maker,
 }
 
@@ -186,7 +200,14 @@ impl TaskDef {
     }
 
     fn gym(def: gym::GymDef) -> TaskDef {
+        let dir = def.path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
         TaskDef {
+            trainer: def.file.trainer.as_ref().map(|t| Trainer {
+                command: t.command.clone(),
+                timeout_secs: t.timeout_secs,
+                dir,
+            }),
             spec: def.spec.clone(),
             source: def.path.display().to_string(),
             train: def.file.train.clone(),
@@ -211,6 +232,7 @@ impl TaskDef {
                 .iter()
                 .map(|u| (u.name.clone(), u.body.clone()))
                 .collect(),
+            trainer: None,
             maker: Maker::Robot(def),
         }
     }
@@ -222,6 +244,7 @@ fn built_in<E: BuiltIn + 'static>() -> TaskDef {
         source: "built-in".into(),
         train: None,
         offline: Vec::new(),
+        trainer: None,
         maker: Maker::BuiltIn(|n, threads| Box::new(VecTask::<E>::new(n, threads))),
     }
 }
@@ -360,13 +383,14 @@ pub fn resolve(name: &str) -> Result<TaskDef, TaskError> {
     }
 }
 
-/// Whether the task file at `path` describes a Gymnasium environment (it has a `[gymnasium]`
-/// table); a file that cannot be read or parsed is left to the robot loader's messages.
+/// Whether the task file at `path` describes a Gymnasium environment or a trainer of the user's
+/// own (it has a `[gymnasium]` or `[trainer]` table); a file that cannot be read or parsed is
+/// left to the robot loader's messages.
 fn is_gym_file(path: &Path) -> bool {
     std::fs::read_to_string(path)
         .ok()
         .and_then(|t| t.parse::<toml::Table>().ok())
-        .is_some_and(|t| t.contains_key("gymnasium"))
+        .is_some_and(|t| t.contains_key("gymnasium") || t.contains_key("trainer"))
 }
 
 /// Builds `n_envs` environments of the named task on `threads` threads.

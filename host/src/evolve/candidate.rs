@@ -300,6 +300,26 @@ impl Run {
     ) -> Result<(), CandidateError> {
         let t = Instant::now();
         let train_cfg = self.training_config(i, j, threads);
+        if let Some(trainer) = sdkre_tasks::resolve(&self.config.task)
+            .ok()
+            .and_then(|d| d.trainer)
+        {
+            // The task file's own trainer trains it: a process, its log checked row by row.
+            let rows = crate::trainer::command::CommandRun {
+                trainer: &trainer,
+                task: &self.config.task,
+                reward: &cdir.join("reward.wasm"),
+                out: cdir,
+                steps: train_cfg.steps,
+                seed: train_cfg.seed,
+                units: ready.reward.units(),
+            }
+            .run();
+            res.times.train += t.elapsed().as_secs_f64();
+            let rows = rows.map_err(|e| error("train", e.category(), e))?;
+            self.finish_rows(&ready, rows, 0, res);
+            return Ok(());
+        }
         events(Event::Training {
             candidate: j,
             iterations: train_cfg.iterations(),
@@ -350,7 +370,19 @@ impl Run {
         report: &crate::trainer::TrainReport,
         res: &mut CandidateResult,
     ) {
-        let retries = report.reward_retries();
+        let rows: Vec<LogRow> = report.log.iter().map(LogRow::from).collect();
+        self.finish_rows(ready, rows, report.reward_retries(), res);
+    }
+
+    /// [`Run::finish_candidate`] from the rows of a training log, and the reward calls it
+    /// retried.
+    fn finish_rows(
+        &self,
+        ready: &Ready,
+        rows: Vec<LogRow>,
+        retries: u64,
+        res: &mut CandidateResult,
+    ) {
         if retries > 0 {
             res.warnings.push(error(
                 "train",
@@ -362,11 +394,10 @@ impl Run {
                 ),
             ));
         }
-        res.fitness = Some(report.final_tps());
-        res.best_tps = Some(report.best_tps());
-        res.env_steps = report.log.last().map(|r| r.env_steps).unwrap_or(0);
+        res.fitness = Some(rows.last().map_or(f64::NAN, |r| r.tps));
+        res.best_tps = Some(rows.iter().map(|r| r.tps).fold(f64::NEG_INFINITY, f64::max));
+        res.env_steps = rows.last().map(|r| r.env_steps).unwrap_or(0);
         let t = Instant::now();
-        let rows: Vec<LogRow> = report.log.iter().map(LogRow::from).collect();
         res.units = self.score_units(ready, &rows);
         res.decouple_stage = ready.decoupled.as_ref().map_or(0, |d| d.stage);
         res.times.score = t.elapsed().as_secs_f64();

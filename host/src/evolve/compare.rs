@@ -84,9 +84,11 @@ pub struct ModeRow {
     pub mode: String,
     /// Runs with a final figure.
     pub n: usize,
-    /// Mean of the runs' figures.
+    /// Mean of the runs' figures (NaN, written as null, without any).
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean: f64,
-    /// Their sample standard deviation.
+    /// Their sample standard deviation (NaN, written as null, with fewer than two).
+    #[serde(deserialize_with = "nan_if_null")]
     pub std: f64,
     /// Welch's test against `sdkre` (none for `sdkre` itself, or too few runs).
     pub vs_sdkre: Option<Welch>,
@@ -95,6 +97,11 @@ pub struct ModeRow {
     /// Mean correlation of the mode's best rewards with the human reward (see
     /// [`FinalFigure::corr_human`]).
     pub corr_human: Option<f64>,
+}
+
+/// A number that JSON holds as null when it is NaN (serde_json writes NaN so).
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// A mode name and the search schedule it names: `MODE` (the base config's schedule),
@@ -440,6 +447,18 @@ mod tests {
             c.lines().nth(2).unwrap().starts_with("eureka,3,388.5,"),
             "{c}"
         );
+    }
+
+    #[test]
+    fn a_table_of_single_runs_reads_back_from_its_json() {
+        let modes = vec!["sdkre".to_string()];
+        let rows = table(&modes, &[("sdkre".to_string(), 1, 51.3, None)]);
+        assert!(rows[0].std.is_nan(), "one run has no sample std");
+        let text = serde_json::to_string(&rows).unwrap();
+        assert!(text.contains("\"std\":null"), "{text}");
+        let back: Vec<ModeRow> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back[0].mean, 51.3);
+        assert!(back[0].std.is_nan());
     }
 
     #[test]

@@ -96,6 +96,14 @@ impl Run {
             .check()
             .map_err(|e| EvolveError::Config(e.to_string()))?;
         config.check().map_err(EvolveError::Config)?;
+        if def.trainer.is_some() && config.search.schedule == Schedule::Halving {
+            return Err(EvolveError::Config(format!(
+                "search.schedule = \"halving\" stops and resumes sdkre's own trainings at each \
+                 rung; {} is trained by its [trainer] command, which cannot be: use the full \
+                 schedule",
+                config.task
+            )));
+        }
         if config.mode == Mode::Text2reward || config.mode == Mode::Human {
             config.iterations = 1;
         }

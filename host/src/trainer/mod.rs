@@ -13,6 +13,7 @@
 //! `tensorboard.rs`) and, now and then, a checkpoint of the policy (`policy.rs`). Settings are
 //! in `config.rs`; the networks in `nn.rs` and `norm.rs`.
 
+pub mod command;
 mod config;
 mod gae;
 mod log;
@@ -76,6 +77,15 @@ pub enum TrainError {
         /// Iterations finished.
         iterations: u64,
     },
+    /// A task file's trainer command failed: `trainer-crash`, `trainer-timeout` or
+    /// `trainer-log` ([`command`]).
+    #[error("{message}")]
+    Trainer {
+        /// The category.
+        category: &'static str,
+        /// What happened, with the tail of its stderr.
+        message: String,
+    },
 }
 
 impl TrainError {
@@ -89,6 +99,7 @@ impl TrainError {
             TrainError::Diverged { .. } => "diverged",
             TrainError::Io(_) => "io",
             TrainError::Interrupted { .. } => "interrupted",
+            TrainError::Trainer { category, .. } => category,
         }
     }
 }

@@ -24,8 +24,10 @@ pub struct GymFile {
     pub name: String,
     /// One or two sentences for the language model: what the agent must do.
     pub description: String,
-    /// The environment.
-    pub gymnasium: Environment,
+    /// The environment sdkre's PPO steps (optional when `[trainer]` trains it).
+    pub gymnasium: Option<Environment>,
+    /// A training command of the user's own that trains each candidate instead of sdkre's PPO.
+    pub trainer: Option<Trainer>,
     /// Steps after which an episode is truncated (passed to `gymnasium.make`).
     pub max_episode_steps: u32,
     /// Seconds per step, as the language model sees it (default: the environment's `dt`, when
@@ -64,6 +66,26 @@ pub struct Environment {
     /// The Python interpreter (a command on PATH, or a path relative to this file); the
     /// environment variable `SDKRE_PYTHON` overrides it. Default `python3`.
     pub python: Option<String>,
+}
+
+/// `[trainer]`: a command that trains one candidate. It gets the candidate's reward component
+/// and a directory, and writes `log.jsonl` there through `sdkre.TrainingLog` (Python), one row per
+/// iteration with the env-steps, the TPS, the mean total reward and every unit's mean.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trainer {
+    /// The program and its arguments; `{reward}` (the component, `.wasm`), `{out}` (the
+    /// directory the log goes to), `{steps}` (the env-step budget), `{seed}`, `{task}` (this
+    /// file) and `{python}` (`SDKRE_PYTHON`, else `python3`) are replaced in every argument. Run
+    /// from this file's directory.
+    pub command: Vec<String>,
+    /// Seconds after which the command is stopped and the candidate fails (default one hour).
+    #[serde(default = "hour")]
+    pub timeout_secs: u64,
+}
+
+fn hour() -> u64 {
+    3600
 }
 
 /// `[[obs]]`: values of the environment's observation.
@@ -183,27 +205,51 @@ pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
             ),
         ));
     }
-    let env = &file.gymnasium;
-    match (&env.id, &env.make) {
-        (Some(_), None) | (None, Some(_)) => {}
-        _ => {
+    if let Some(env) = &file.gymnasium {
+        match (&env.id, &env.make) {
+            (Some(_), None) | (None, Some(_)) => {}
+            _ => {
+                return Err(l.at(
+                    l.key("[gymnasium]"),
+                    "[gymnasium]: give either `id` (a registered environment) or `make` \
+                     (`module:callable`), not both or neither"
+                        .into(),
+                ));
+            }
+        }
+        if let Some(m) = &env.make
+            && !m
+                .split_once(':')
+                .is_some_and(|(a, b)| !a.is_empty() && !b.is_empty())
+        {
             return Err(l.at(
-                l.key("[gymnasium]"),
-                "[gymnasium]: give either `id` (a registered environment) or `make` \
-                 (`module:callable`), not both or neither"
-                    .into(),
+                l.key("make"),
+                format!("make = \"{m}\": write `module:callable`"),
             ));
         }
     }
-    if let Some(m) = &env.make
-        && !m
-            .split_once(':')
-            .is_some_and(|(a, b)| !a.is_empty() && !b.is_empty())
-    {
-        return Err(l.at(
-            l.key("make"),
-            format!("make = \"{m}\": write `module:callable`"),
-        ));
+    match &file.trainer {
+        None if file.gymnasium.is_none() => {
+            return Err(l.at(
+                1,
+                "the file names no environment: add a [gymnasium] table (an environment \
+                 sdkre's PPO steps) or a [trainer] table (a command that trains each candidate)"
+                    .into(),
+            ));
+        }
+        Some(t) if t.command.is_empty() || t.command[0].is_empty() => {
+            return Err(l.at(
+                l.key("command"),
+                "[trainer] command = []: give the program and its arguments".into(),
+            ));
+        }
+        Some(t) if t.timeout_secs == 0 => {
+            return Err(l.at(
+                l.key("timeout_secs"),
+                "[trainer] timeout_secs must be positive".into(),
+            ));
+        }
+        _ => {}
     }
     if file.max_episode_steps == 0 {
         return Err(l.at(

@@ -28,7 +28,7 @@ pub fn python_of(def: &GymDef) -> String {
     if let Some(p) = std::env::var_os("SDKRE_PYTHON") {
         return p.to_string_lossy().into_owned();
     }
-    match &def.file.gymnasium.python {
+    match def.file.gymnasium.as_ref().and_then(|g| g.python.as_ref()) {
         Some(p) if p.contains('/') && !Path::new(p).is_absolute() => def
             .path
             .parent()
@@ -41,11 +41,18 @@ pub fn python_of(def: &GymDef) -> String {
     }
 }
 
-fn config(def: &GymDef, envs: usize) -> serde_json::Value {
-    let g = &def.file.gymnasium;
+fn config(def: &GymDef, envs: usize) -> Result<serde_json::Value, TaskError> {
+    let Some(g) = &def.file.gymnasium else {
+        return Err(gym_error(
+            def,
+            "the file has no [gymnasium] environment for sdkre to step: its candidates are \
+             trained by its [trainer] command (`sdkre train` and `sdkre evolve` run it)"
+                .into(),
+        ));
+    };
     let dir = def.path.parent().unwrap_or(Path::new("."));
     let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    serde_json::json!({
+    Ok(serde_json::json!({
         "id": g.id,
         "make": g.make,
         "kwargs": g.kwargs,
@@ -54,7 +61,7 @@ fn config(def: &GymDef, envs: usize) -> serde_json::Value {
         "info": def.file.extra.iter().map(|f| (f.info.clone(), f.width)).collect::<Vec<_>>(),
         "tps_info": def.file.tps.info,
         "path": [dir.display().to_string()],
-    })
+    }))
 }
 
 fn gym_error(def: &GymDef, message: String) -> TaskError {
@@ -99,11 +106,14 @@ fn check(def: &GymDef, w: &Worker) -> Result<(), String> {
 /// Starts one worker with one environment and checks it against the file: what `evolve` and
 /// `train` do before any training, so a file that does not match its environment is refused
 /// with its reason.
-pub fn probe(def: &GymDef) -> Result<worker::Hello, TaskError> {
-    let w = Worker::start(&python_of(def), &config(def, 1), 1, info_width(def))
+pub fn probe(def: &GymDef) -> Result<Option<worker::Hello>, TaskError> {
+    if def.file.gymnasium.is_none() {
+        return Ok(None);
+    }
+    let w = Worker::start(&python_of(def), &config(def, 1)?, 1, info_width(def))
         .map_err(|m| gym_error(def, m))?;
     check(def, &w).map_err(|m| gym_error(def, m))?;
-    Ok(w.hello.clone())
+    Ok(Some(w.hello.clone()))
 }
 
 fn info_width(def: &GymDef) -> usize {
@@ -139,7 +149,7 @@ impl GymTask {
         let mut workers = Vec::with_capacity(k);
         for i in 0..k {
             let envs = n / k + usize::from(i < n % k);
-            let w = Worker::start(&python, &config(def, envs), envs, info_width(def))
+            let w = Worker::start(&python, &config(def, envs)?, envs, info_width(def))
                 .map_err(|m| gym_error(def, m))?;
             check(def, &w).map_err(|m| gym_error(def, m))?;
             workers.push(w);

@@ -66,3 +66,8 @@ def task_layout(task):
     (the layout hash a component reports), `row_width` and `fields` (each with `name`, `offset`,
     `width`, `kind`, `unit` and `doc`; the last field is `actions`)."""
     return _json.loads(_task_layout_json(task))
+
+
+from .training_log import TrainingLog, TrainingLogError  # noqa: E402
+
+__all__ += ["TrainingLog", "TrainingLogError"]

@@ -66,7 +66,7 @@ pub fn run(t: TaskCmd) -> Outcome {
                     );
                 }
                 println!(
-                    "\n(or --task path/to/task.toml: a robot of your own, see tasks/models/ant.toml)"
+                    "\n(or --task path/to/task.toml: a robot of your own, see tasks/models/ant.toml, or a Gymnasium environment, see examples/gymnasium/inverted-pendulum.toml)"
                 );
             }
             Ok(())

@@ -103,6 +103,9 @@ pub fn run(a: TrainArgs) -> Outcome {
         )));
     }
     let (opened, _sandbox) = open_reward(&reward, &cfg.task, a.native, SandboxLimits::default())?;
+    if let Some(trainer) = &def.trainer {
+        return with_command(trainer, &def, &cfg, &reward, &opened.units(), &a);
+    }
     let mut reward_fn = opened.into_fn();
     let bar = train_bar(cfg.iterations(), &def.spec.name);
     let files = RunFiles {
@@ -118,6 +121,77 @@ pub fn run(a: TrainArgs) -> Outcome {
     );
     bar.finish_and_clear();
     finish(result, &cfg, &a.out, a.json)
+}
+
+/// A task file with a `[trainer]`: its command trains the reward (a component, or a source
+/// compiled into one, copied to `OUT/reward.wasm`), and its log is checked row by row.
+fn with_command(
+    trainer: &sdkre_tasks::Trainer,
+    def: &sdkre_tasks::TaskDef,
+    cfg: &TrainConfig,
+    reward: &str,
+    units: &[String],
+    a: &TrainArgs,
+) -> Outcome {
+    let wasm = if reward.ends_with(".wasm") {
+        std::fs::read(reward).map_err(|e| Failure::work("io", format!("{reward}: {e}")))?
+    } else if reward.ends_with(".rs") {
+        let source = super::common::read_text(std::path::Path::new(reward))?;
+        super::common::compiler()
+            .and_then(|c| c.compile(&source, &sdkre::compiler::Target::of(&def.spec)))
+            .map_err(|e| Failure::work(e.category(), e))?
+            .wasm
+    } else {
+        return Err(Failure::usage(format!(
+            "{} is trained by its [trainer] command, which loads a component: give --reward a \
+             .wasm component or a .rs source",
+            cfg.task
+        )));
+    };
+    let component = a.out.join("reward.wasm");
+    std::fs::create_dir_all(&a.out)
+        .and_then(|()| sdkre::util::atomic::write(&component, &wasm))
+        .map_err(|e| Failure::work("io", format!("{}: {e}", component.display())))?;
+    eprintln!(
+        "training with the task file's [trainer] command (its output: {}/trainer.out, trainer.err)",
+        a.out.display()
+    );
+    let t = std::time::Instant::now();
+    let rows = trainer::command::CommandRun {
+        trainer,
+        task: &cfg.task,
+        reward: &component,
+        out: &a.out,
+        steps: cfg.steps,
+        seed: cfg.seed,
+        units,
+    }
+    .run()
+    .map_err(|e| Failure::work(e.category(), e))?;
+    let wall = t.elapsed().as_secs_f64();
+    let last = rows.last().expect("a checked log has rows");
+    let best = rows.iter().map(|r| r.tps).fold(f64::NEG_INFINITY, f64::max);
+    if a.json {
+        print_json(&json!({
+            "task": cfg.task, "iterations": rows.len(), "env_steps": last.env_steps,
+            "final_tps": last.tps, "best_tps": best, "wall_secs": wall, "trainer": "command",
+            "out": a.out,
+        }));
+    } else {
+        println!(
+            "trained {} with its trainer command for {} env-steps in {wall:.1} s: TPS {} (best {})",
+            cfg.task,
+            last.env_steps,
+            super::common::tps(last.tps),
+            super::common::tps(best)
+        );
+        println!(
+            "log {} ({} rows)",
+            a.out.join("log.jsonl").display(),
+            rows.len()
+        );
+    }
+    Ok(())
 }
 
 fn progress(bar: &indicatif::ProgressBar, row: &trainer::IterationLog) {
