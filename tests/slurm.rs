@@ -261,3 +261,111 @@ fn compare_fans_its_runs_out_as_slurm_jobs() {
     }
     assert!(!out.join("lock").exists());
 }
+
+#[test]
+#[ignore = "needs a Slurm cluster and the Python venv: tests/slurm/up.sh, tests/pyvenv.sh"]
+fn a_gymnasium_tasks_candidates_train_as_slurm_jobs() {
+    // The job runs `sdkre candidate`, which starts the task's Python side itself: the
+    // interpreter reaches it through the job's environment (SDKRE_PYTHON).
+    let d = tmp();
+    let dir = d.path().join("run");
+    let task = crate::gymnasium::file("tests/gymnasium/toy.toml");
+    let o = crate::gymnasium::gym_ok(&[
+        "evolve",
+        "--task",
+        &task,
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "2048",
+        "--executor",
+        "slurm",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.stderr.contains("submitted as Slurm job"), "{}", o.stderr);
+    for j in 0..2 {
+        assert!(job_id(&dir, j).is_some());
+        // Every 10-step episode of the toy scores 10.
+        assert_eq!(fitness(&dir, j), Some(10.0), "candidate {j}");
+    }
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn halving_on_slurm_is_one_job_per_rung_and_candidate_and_stops_by_the_rule() {
+    let d = tmp();
+    let cfg = d.path().join("halving.toml");
+    std::fs::write(
+        &cfg,
+        "[search]\nschedule = \"halving\"\nrungs = [0.25, 0.5, 1.0]\nkeep = 0.5\n",
+    )
+    .unwrap();
+    let (local, slurm) = (d.path().join("local"), d.path().join("slurm"));
+    let args = |dir: &Path, executor: &str| {
+        let mut a = evolve_args(dir.to_str().unwrap(), "40960", executor);
+        a[6] = "4"; // --samples
+        let mut a: Vec<String> = a.iter().map(|s| s.to_string()).collect();
+        a.extend(["--config".into(), cfg.display().to_string()]);
+        a
+    };
+    let l = args(&local, "local");
+    ok(&l.iter().map(String::as_str).collect::<Vec<_>>());
+    let s = args(&slurm, "slurm");
+    let out = ok(&s.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.stderr.contains("(to iteration 3)"), "{}", out.stderr);
+    let (lr, sr) = (
+        json(&local.join("iter_01/rungs.json")),
+        json(&slurm.join("iter_01/rungs.json")),
+    );
+    let at = |r: &serde_json::Value, rung: u64| -> Vec<(u32, f64)> {
+        let mut v: Vec<(u32, f64)> = r["tps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|t| t[0] == rung)
+            .map(|t| (t[1].as_u64().unwrap() as u32, t[2].as_f64().unwrap()))
+            .collect();
+        v.sort_by_key(|t| t.0);
+        v
+    };
+    // The first rung is the same training from the same seeds. Later rungs resume from the
+    // checkpoint with fresh episodes (as any resumed training), so their TPS may differ from
+    // the local schedule's in-memory continuation; the rule is the same.
+    assert_eq!(at(&lr, 1), at(&sr, 1));
+    assert_eq!(sr["done"], 3);
+    let mut going: Vec<u32> = (0..4).collect();
+    for (rung, kept) in [(1u64, 2usize), (2, 1)] {
+        let mut tps = at(&sr, rung);
+        assert_eq!(
+            tps.iter().map(|t| t.0).collect::<Vec<_>>(),
+            going,
+            "rung {rung}"
+        );
+        tps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        for (j, _) in &tps[kept..] {
+            let r = json(&slurm.join(format!("iter_01/cand_{j:02}/result.json")));
+            assert_eq!(r["stopped_at_rung"], rung, "candidate {j}: {r}");
+            assert!(r["fitness"].as_f64().is_some(), "{r}");
+            assert_eq!(
+                r["env_steps"].as_u64(),
+                Some([3u64, 5][rung as usize - 1] * 4096),
+                "{r}"
+            );
+        }
+        going = tps[..kept].iter().map(|t| t.0).collect();
+        going.sort_unstable();
+    }
+    let w = json(&slurm.join(format!("iter_01/cand_{:02}/result.json", going[0])));
+    assert!(
+        w["stopped_at_rung"].is_null() && w["env_steps"] == 10 * 4096,
+        "{w}"
+    );
+    // One job per rung and candidate: 4 at the first rung, 2 at the second, 1 at the last.
+    let subs = submissions(&slurm);
+    assert_eq!(subs.len(), 7, "{subs:?}");
+    let at = |u: u64| subs.iter().filter(|s| s["until"] == u).count();
+    assert_eq!((at(3), at(5), at(10)), (4, 2, 1), "{subs:?}");
+}

@@ -201,14 +201,6 @@ impl EvolveConfig {
             return Err("iterations and samples must be positive".into());
         }
         self.search.check()?;
-        if self.search.schedule == Schedule::Halving
-            && self.executor.kind == super::executor::ExecutorKind::Slurm
-        {
-            return Err(
-                "search.schedule = \"halving\" runs on the local executor only, for now; use --executor local"
-                    .into(),
-            );
-        }
         self.executor.check()
     }
 }

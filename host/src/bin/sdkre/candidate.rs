@@ -24,6 +24,10 @@ pub struct CandidateArgs {
     /// Physics threads.
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Train from the candidate's checkpoint to this many iterations only (a rung of
+    /// successive halving), then checkpoint and write `rung.json`.
+    #[arg(long)]
+    until: Option<u64>,
 }
 
 /// Runs `sdkre candidate`.
@@ -49,11 +53,20 @@ pub fn run(a: CandidateArgs) -> Outcome {
             a.iteration,
             a.candidate,
             a.threads,
+            a.until,
             &compiler,
             &sandbox,
             &|_| {},
         )
         .map_err(fail)?;
+    let Some(r) = r else {
+        println!(
+            "candidate {}: trained to iteration {} (a rung)",
+            a.candidate,
+            a.until.unwrap_or_default()
+        );
+        return Ok(());
+    };
     match (&r.fitness, &r.error) {
         (Some(f), _) => println!("candidate {}: TPS {f:.2}", r.index),
         (None, Some(e)) => println!(

@@ -8,6 +8,7 @@
 mod halving;
 mod local;
 mod slurm;
+mod slurm_halving;
 
 pub use halving::Rungs;
 
@@ -130,23 +131,27 @@ impl Run {
                 self.run_halving(i, work, prompt, target, compiler, sandbox, events)
             }
             (ExecutorKind::Slurm, Schedule::Full) => self.run_slurm(i, work, events),
-            (ExecutorKind::Slurm, Schedule::Halving) => Err(EvolveError::Config(
-                "search.schedule = \"halving\" runs on the local executor only, for now".into(),
-            )),
+            (ExecutorKind::Slurm, Schedule::Halving) => {
+                self.run_slurm_halving(i, work, prompt, target, compiler, sandbox, events)
+            }
         }
     }
 
     /// Candidate `j` of iteration `i` from its files (what `sdkre candidate` runs): its result,
-    /// also written to its `result.json`. Its physics steps on `threads` threads.
+    /// also written to its `result.json`. Its physics steps on `threads` threads. With `until`
+    /// (a rung of successive halving on Slurm), it trains from its checkpoint to that many
+    /// iterations: none before the full budget (its `rung.json` says how far it got).
+    #[allow(clippy::too_many_arguments)]
     pub fn run_candidate(
         &self,
         i: u32,
         j: u32,
         threads: usize,
+        until: Option<u64>,
         compiler: &Compiler,
         sandbox: &Sandbox,
         events: &(dyn Fn(Event<'_>) + Sync),
-    ) -> Result<CandidateResult, EvolveError> {
+    ) -> Result<Option<CandidateResult>, EvolveError> {
         let cfg = &self.config;
         if i == 0 || i > cfg.iterations || j >= cfg.samples {
             return Err(EvolveError::Config(format!(
@@ -162,6 +167,19 @@ impl Run {
         let spec = sdkre_tasks::resolve(&cfg.task)
             .map_err(|e| EvolveError::Config(e.to_string()))?
             .spec;
+        if let Some(until) = until {
+            return self.candidate_to(
+                i,
+                j,
+                threads.max(1),
+                until,
+                &Target::of(&spec),
+                compiler,
+                sandbox,
+                &prompt,
+                work,
+            );
+        }
         self.candidate_stage(
             i,
             j,
@@ -174,5 +192,6 @@ impl Run {
             sandbox,
             events,
         )
+        .map(Some)
     }
 }

@@ -27,6 +27,9 @@ pub struct JobRecord {
     pub job_id: String,
     /// Unix time of submission.
     pub submitted: u64,
+    /// The iterations a rung job of successive halving trains to (none: the whole budget).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<u64>,
 }
 
 /// One line of `DIR/jobs.jsonl`.
@@ -36,6 +39,8 @@ struct Submission<'a> {
     candidate: u32,
     job_id: &'a str,
     submitted: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    until: Option<u64>,
 }
 
 /// What `scontrol show job` says of a job.
@@ -135,20 +140,46 @@ impl Run {
         work: Vec<(u32, Work)>,
         events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        let js: Vec<u32> = work.iter().map(|(j, _)| *j).collect();
+        Ok(self
+            .slurm_wave(i, &js, None, events)?
+            .into_iter()
+            .filter_map(|(j, r)| r.map(|r| (j, r)))
+            .collect())
+    }
+
+    /// One job per candidate of `js`, each training to `until` iterations (a rung of successive
+    /// halving; none: the whole budget), until every job has ended: each candidate's result, or
+    /// none for one that reached its rung and goes on.
+    pub(super) fn slurm_wave(
+        &self,
+        i: u32,
+        js: &[u32],
+        until: Option<u64>,
+        events: &(dyn Fn(Event<'_>) + Sync),
+    ) -> Result<Vec<(u32, Option<CandidateResult>)>, EvolveError> {
         let ex = &self.config.executor;
         let mut results = Vec::new();
         let mut queue: VecDeque<u32> = VecDeque::new();
         let mut flight: BTreeMap<u32, JobRecord> = BTreeMap::new();
         let known = poll().map_err(EvolveError::Setup)?;
-        for (j, _) in &work {
+        for j in js {
             let cdir = cand_dir(&self.dir, i, *j);
             // Finished while nobody watched (the evolve process was killed).
             if let Some(r) = read_result(&self.dir, i, *j)? {
                 events(Event::Candidate(&r));
-                results.push((*j, r));
+                results.push((*j, Some(r)));
+                continue;
+            }
+            if let Some(to) = until
+                && super::slurm_halving::reached(&self.dir, i, *j, to)?.is_some()
+            {
+                results.push((*j, None));
                 continue;
             }
             match read_json::<JobRecord>(&cdir.join("slurm.json"))? {
+                // A job of an earlier rung: this rung's is still to be submitted.
+                Some(rec) if rec.until != until => queue.push_back(*j),
                 Some(rec) if known.get(&rec.job_id).is_some_and(|s| !s.finished()) => {
                     events(Event::Note(format!(
                         "candidate {j}: re-attached to Slurm job {} ({})",
@@ -158,7 +189,9 @@ impl Run {
                 }
                 Some(rec) => {
                     let r = self.finish(i, *j, &rec, known.get(&rec.job_id))?;
-                    events(Event::Candidate(&r));
+                    if let Some(r) = &r {
+                        events(Event::Candidate(r));
+                    }
                     results.push((*j, r));
                 }
                 None => queue.push_back(*j),
@@ -178,18 +211,19 @@ impl Run {
             while flight.len() < max
                 && let Some(j) = queue.pop_front()
             {
-                match self.submit(i, j) {
+                match self.submit(i, j, until) {
                     Ok(rec) => {
                         events(Event::Note(format!(
-                            "candidate {j}: submitted as Slurm job {}",
-                            rec.job_id
+                            "candidate {j}: submitted as Slurm job {}{}",
+                            rec.job_id,
+                            until.map_or(String::new(), |u| format!(" (to iteration {u})"))
                         )));
                         flight.insert(j, rec);
                     }
                     Err(msg) => {
                         let r = self.executor_error(i, j, msg)?;
                         events(Event::Candidate(&r));
-                        results.push((j, r));
+                        results.push((j, Some(r)));
                     }
                 }
             }
@@ -210,7 +244,9 @@ impl Run {
             for j in ended {
                 let rec = flight.remove(&j).expect("in flight");
                 let r = self.finish(i, j, &rec, states.get(&rec.job_id))?;
-                events(Event::Candidate(&r));
+                if let Some(r) = &r {
+                    events(Event::Candidate(r));
+                }
                 results.push((j, r));
             }
         }
@@ -219,7 +255,7 @@ impl Run {
     }
 
     /// Writes the candidate's batch script and submits it.
-    fn submit(&self, i: u32, j: u32) -> Result<JobRecord, String> {
+    fn submit(&self, i: u32, j: u32, until: Option<u64>) -> Result<JobRecord, String> {
         let ex = &self.config.executor;
         let cdir = cand_dir(&self.dir, i, j);
         let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
@@ -230,15 +266,19 @@ impl Run {
         };
         let script = format!(
             "#!/bin/sh\n# sdkre: iteration {i}, candidate {j} of {}\nexec {} candidate {} {i} {j} \
-             --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+             --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"{}\n",
             dir.display(),
             shell_quote(&exe.to_string_lossy()),
             shell_quote(&dir.to_string_lossy()),
+            until.map_or(String::new(), |u| format!(" --until {u}")),
         );
         let job_sh = cdir.join("job.sh");
         write_bytes(&job_sh, script.as_bytes()).map_err(|e| e.to_string())?;
         let cdir = abs(&cdir);
-        let name = format!("sdkre-i{i:02}c{j:02}");
+        let name = match until {
+            Some(u) => format!("sdkre-i{i:02}c{j:02}-to{u}"),
+            None => format!("sdkre-i{i:02}c{j:02}"),
+        };
         let mut cmd = Command::new("sbatch");
         cmd.arg("--parsable")
             .arg(format!("--job-name={name}"))
@@ -266,6 +306,7 @@ impl Run {
         let rec = JobRecord {
             job_id,
             submitted: crate::core::kb::now(),
+            until,
         };
         write_json(&cdir.join("slurm.json"), &rec).map_err(|e| e.to_string())?;
         self.log_submission(i, j, &rec).map_err(|e| e.to_string())?;
@@ -280,6 +321,7 @@ impl Run {
             candidate: j,
             job_id: &rec.job_id,
             submitted: rec.submitted,
+            until: rec.until,
         })
         .expect("serialises");
         std::fs::OpenOptions::new()
@@ -290,18 +332,24 @@ impl Run {
             .map_err(|e| io(e, &path))
     }
 
-    /// A job that will not run any more: its result, or the executor error that replaces it.
+    /// A job that will not run any more: its result, none when it reached its rung, or the
+    /// executor error that replaces them.
     fn finish(
         &self,
         i: u32,
         j: u32,
         rec: &JobRecord,
         state: Option<&JobState>,
-    ) -> Result<CandidateResult, EvolveError> {
+    ) -> Result<Option<CandidateResult>, EvolveError> {
         // A shared filesystem may show the result a moment after the job ended.
         for _ in 0..10 {
             if let Some(r) = read_result(&self.dir, i, j)? {
-                return Ok(r);
+                return Ok(Some(r));
+            }
+            if let Some(to) = rec.until
+                && super::slurm_halving::reached(&self.dir, i, j, to)?.is_some()
+            {
+                return Ok(None);
             }
             std::thread::sleep(Duration::from_millis(200));
         }
@@ -323,11 +371,16 @@ impl Run {
                 format!("; the tail of {}:\n{t}", err.display())
             }
         );
-        self.executor_error(i, j, msg)
+        self.executor_error(i, j, msg).map(Some)
     }
 
     /// Records `msg` as candidate `j`'s `executor` error.
-    fn executor_error(&self, i: u32, j: u32, msg: String) -> Result<CandidateResult, EvolveError> {
+    pub(super) fn executor_error(
+        &self,
+        i: u32,
+        j: u32,
+        msg: String,
+    ) -> Result<CandidateResult, EvolveError> {
         let repairs = read_json::<Work>(&cand_dir(&self.dir, i, j).join("work.json"))?
             .map(|w| w.repairs)
             .unwrap_or_default();
@@ -350,7 +403,7 @@ impl Run {
     }
 
     /// Cancels the jobs in flight and forgets them, so a resume submits them again.
-    fn cancel_all(
+    pub(super) fn cancel_all(
         &self,
         i: u32,
         flight: &BTreeMap<u32, JobRecord>,
