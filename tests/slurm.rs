@@ -369,3 +369,43 @@ fn halving_on_slurm_is_one_job_per_rung_and_candidate_and_stops_by_the_rule() {
     let at = |u: u64| subs.iter().filter(|s| s["until"] == u).count();
     assert_eq!((at(3), at(5), at(10)), (4, 2, 1), "{subs:?}");
 }
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn kill_9_during_a_slurm_halving_rung_then_resume_goes_on_at_that_rung() {
+    let d = tmp();
+    let cfg = d.path().join("halving.toml");
+    std::fs::write(
+        &cfg,
+        "[search]\nschedule = \"halving\"\nrungs = [0.25, 0.5, 1.0]\nkeep = 0.5\n",
+    )
+    .unwrap();
+    let dir = d.path().join("run");
+    let dir_s = dir.to_str().unwrap();
+    let mut a = evolve_args(dir_s, "40960", "slurm");
+    a[6] = "4"; // --samples
+    let cfg_s = cfg.display().to_string();
+    a.extend(["--config", &cfg_s]);
+    let mut child = spawn(&a, &d.path().join("log"));
+    wait_for("the second rung's jobs", || {
+        submissions(&dir).iter().any(|s| s["until"] == 5)
+    });
+    signal(&child, "-KILL");
+    child.wait().unwrap();
+    let resumed = ok(&["evolve", "--resume", dir_s]);
+    let rungs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("iter_01/rungs.json")).unwrap())
+            .unwrap();
+    assert_eq!(rungs["done"], 3, "{rungs}");
+    // No job was submitted twice: 4 at the first rung, 2 at the second, 1 at the last.
+    let subs = submissions(&dir);
+    let at = |u: u64| subs.iter().filter(|s| s["until"] == u).count();
+    assert_eq!(
+        (at(3), at(5), at(10)),
+        (4, 2, 1),
+        "{subs:?}\n{}",
+        resumed.stderr
+    );
+    assert_eq!(results(&dir, 4), 4);
+    assert!(dir.join("summary.json").exists());
+}
