@@ -76,6 +76,31 @@ fn train_error(e: TrainError) -> CandidateError {
 }
 
 impl Run {
+    /// The result of a candidate stopped at `rung`, scored on the log of its checkpointed
+    /// training in `cdir` (both executors' schedules stop candidates so).
+    pub(super) fn finish_stopped_at(
+        &self,
+        cdir: &std::path::Path,
+        mut res: CandidateResult,
+        ready: &Ready,
+        rung: u32,
+    ) -> Result<CandidateResult, EvolveError> {
+        let files = RunFiles {
+            resumable: true,
+            dir: cdir.to_path_buf(),
+        };
+        match crate::trainer::resume::open(cdir)
+            .and_then(|r| Session::resumed(r, ready.reward.as_ref(), &files))
+        {
+            Ok(s) => {
+                self.finish_candidate(ready, &s.report(), &mut res);
+                res.stopped_at_rung = Some(rung);
+                self.end_candidate(cdir, res, Ok(()))
+            }
+            Err(e) => self.end_candidate(cdir, res, Err(train_error(e))),
+        }
+    }
+
     /// Iteration `i`'s candidates by successive halving, in threads of this process.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn run_halving(
@@ -131,17 +156,7 @@ impl Run {
             };
             if resuming && !rungs.alive.contains(&j) {
                 // Stopped at an earlier rung before its result was written: scored on its log.
-                let res = match crate::trainer::resume::open(&cdir)
-                    .and_then(|r| Session::resumed(r, ready.reward.as_ref(), &files))
-                {
-                    Ok(s) => {
-                        let mut res = res;
-                        self.finish_candidate(&ready, &s.report(), &mut res);
-                        res.stopped_at_rung = Some(rungs.done as u32);
-                        self.end_candidate(&cdir, res, Ok(()))?
-                    }
-                    Err(e) => self.end_candidate(&cdir, res, Err(train_error(e)))?,
-                };
+                let res = self.finish_stopped_at(&cdir, res, &ready, rungs.done as u32)?;
                 out.push((j, res));
                 continue;
             }

@@ -133,7 +133,7 @@ impl Run {
         let wpath = cdir.join("work.json");
         let w: Work = read_json(&wpath)?
             .ok_or_else(|| io("missing: the candidate's work was not written", &wpath))?;
-        let (mut res, ready) = self.begin_candidate(
+        let (res, ready) = self.begin_candidate(
             i,
             j,
             w.reply,
@@ -143,23 +143,9 @@ impl Run {
             compiler,
             sandbox,
         )?;
-        let ready = match ready {
-            Ok(r) => r,
-            Err(e) => return self.end_candidate(&cdir, res, Err(e)),
-        };
-        let files = RunFiles {
-            resumable: true,
-            dir: cdir.clone(),
-        };
-        match crate::trainer::resume::open(&cdir)
-            .and_then(|r| Session::resumed(r, ready.reward.as_ref(), &files))
-        {
-            Ok(s) => {
-                self.finish_candidate(&ready, &s.report(), &mut res);
-                res.stopped_at_rung = Some(rung);
-                self.end_candidate(&cdir, res, Ok(()))
-            }
-            Err(e) => self.end_candidate(&cdir, res, Err(error("train", e.category(), e))),
+        match ready {
+            Ok(ready) => self.finish_stopped_at(&cdir, res, &ready, rung),
+            Err(e) => self.end_candidate(&cdir, res, Err(e)),
         }
     }
 
