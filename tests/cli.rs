@@ -388,6 +388,46 @@ fn train_writes_log_config_and_policy_and_play_evaluates_it() {
     let replay: serde_json::Value =
         serde_json::from_str(&ok(&["play", p(&out), "--episodes", "3", "--json"]).stdout).unwrap();
     assert_eq!(replay, play);
+    assert!(play.get("units").is_none(), "{play}");
+    // Scored by a reward (here the human one) as a metric: the same episodes, and the mean per
+    // step of its total and every unit.
+    let scored: serde_json::Value = serde_json::from_str(
+        &ok(&[
+            "play",
+            p(&out),
+            "--episodes",
+            "3",
+            "--reward",
+            "human",
+            "--native",
+            "--json",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(scored["episodes"], play["episodes"]);
+    let units = scored["units"].as_object().unwrap();
+    assert_eq!(units.len(), 5, "{units:?}");
+    let upright = units["upright_reward"].as_f64().unwrap();
+    assert!(upright > 0.0 && upright <= 1.0, "{units:?}");
+    // The total is upright_reward less small penalties, or -2 at the failing step.
+    let total = units["total"].as_f64().unwrap();
+    assert!(total < upright && total > upright - 0.1, "{units:?}");
+    let text = ok(&[
+        "play",
+        p(&out),
+        "--episodes",
+        "3",
+        "--reward",
+        "human",
+        "--native",
+    ])
+    .stdout;
+    assert!(
+        text.contains("human, mean per step over the counted episodes:"),
+        "{text}"
+    );
+    assert!(text.contains("upright_reward"), "{text}");
     // Same seed, one thread: the same run, bit for bit (timings aside).
     let again = d.path().join("again");
     ok(&[

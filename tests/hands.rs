@@ -2,7 +2,7 @@
 //! run through the SD-KRE loop (offline proposer, their `[[offline]]` units), a comparison, and
 //! a GIF with the goal drawn.
 
-use crate::util::{ok, tmp};
+use crate::util::{ok, root, tmp};
 
 #[test]
 fn the_hands_are_listed_with_the_papers_sizes_and_shown() {
@@ -127,4 +127,24 @@ fn a_gif_of_the_shadow_hand_shows_the_hand_the_cube_and_the_goal() {
         frame.buffer.iter().any(|p| marker.contains(p)),
         "the goal's ghost is drawn"
     );
+    // The hands' metric (examples/metrics/hand.rs), sandboxed: a rotation distance in [0, pi]
+    // whose mean is the total's, a distance to the goal position under the drop limit.
+    let o = ok(&[
+        "play",
+        out.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--reward",
+        root().join("examples/metrics/hand.rs").to_str().unwrap(),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&o.stdout).unwrap();
+    let unit = |n: &str| v["units"][n].as_f64().unwrap();
+    assert!(
+        (0.0..=std::f64::consts::PI).contains(&unit("rot_dist")),
+        "{v}"
+    );
+    assert_eq!(unit("rot_dist"), unit("total"));
+    assert!((0.0..0.24).contains(&unit("goal_distance")), "{v}");
+    assert!((0.0..=1.0).contains(&unit("within_tolerance")), "{v}");
 }

@@ -36,7 +36,7 @@ use sdkre_tasks::TaskError;
 
 pub use config::{PpoConfig, TrainConfig};
 pub use log::{IterationLog, Losses, RunFiles, Timing, TrainReport};
-pub use policy::{Caches, POLICY_FORMAT, PlayReport, Policy, play, rollout_rows};
+pub use policy::{Caches, POLICY_FORMAT, PlayReport, Policy, play, play_scored, rollout_rows};
 pub use resume::Resumed;
 pub use session::Session;
 

@@ -8,6 +8,7 @@
 //! normalisation the critic predicts values in the units of a running mean and variance of the
 //! value targets; [`Policy::values`] gives them back in reward units.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -15,7 +16,8 @@ use serde::{Deserialize, Serialize};
 use super::TrainError;
 use super::nn::{Activation, Cache, Mlp};
 use super::norm::RunningNorm;
-use sdkre_tasks::StepResult;
+use crate::reward::{RewardFn, RewardOutput};
+use sdkre_tasks::{Done, StepResult};
 
 /// ln(2π).
 pub(super) const LOG_2PI: f32 = 1.837_877_1;
@@ -270,6 +272,10 @@ pub struct PlayReport {
     /// Control steps of each finished episode (in the order of `episodes`).
     #[serde(default)]
     pub lengths: Vec<u32>,
+    /// With a reward to score by ([`play_scored`]): the mean per step of its total (`total`) and
+    /// of each unit over the counted episodes.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub units: BTreeMap<String, f64>,
 }
 
 /// The reward rows a policy visits with deterministic actions: `envs` environments reset with
@@ -296,18 +302,76 @@ pub fn rollout_rows(
 /// Runs `episodes` episodes of the policy's task with deterministic (mean) actions, one env per
 /// episode, and reports their TPS.
 pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, TrainError> {
+    play_inner(policy, episodes, seed, None)
+}
+
+/// [`play`], with `reward` computed on every step of the episodes that count: the report's
+/// `units` hold the mean per step of its total and of each unit. A reward used this way is a
+/// metric (a rotation distance, a height), not what the policy trained on.
+pub fn play_scored(
+    policy: &Policy,
+    episodes: usize,
+    seed: u64,
+    reward: &mut dyn RewardFn,
+) -> Result<PlayReport, TrainError> {
+    play_inner(policy, episodes, seed, Some(reward))
+}
+
+fn play_inner(
+    policy: &Policy,
+    episodes: usize,
+    seed: u64,
+    mut reward: Option<&mut dyn RewardFn>,
+) -> Result<PlayReport, TrainError> {
     let episodes = episodes.max(1);
     let mut task = sdkre_tasks::make(&policy.task, episodes, 1)?;
     let spec = task.spec().clone();
     policy.fits(&spec)?;
+    if let Some(r) = &reward
+        && r.row_width() != spec.row_width()
+    {
+        return Err(TrainError::Config(format!(
+            "the reward reads rows of {} values but {} has {}",
+            r.row_width(),
+            spec.name,
+            spec.row_width()
+        )));
+    }
     task.reset(seed);
     let mut done = vec![None; episodes];
+    let n_units = reward.as_ref().map_or(0, |r| r.units().len());
+    // Per env: the sums of the total and each unit over its episode's steps.
+    let mut sums = vec![vec![0.0f64; n_units + 1]; episodes];
+    let mut out = RewardOutput::default();
     let (mut scratch, mut cache, mut sr) = (Vec::new(), Caches::default(), StepResult::default());
     for step in 0..=spec.max_episode_steps {
         let actions = policy.act_mean(task.observations(), episodes, &mut scratch, &mut cache);
         task.step(&actions, &mut sr)?;
+        if let Some(r) = reward.as_deref_mut() {
+            r.compute(&sr.rows, episodes, &mut out)
+                .map_err(|source| TrainError::Reward {
+                    iteration: policy.iteration,
+                    env_steps: u64::from(step) * episodes as u64,
+                    source,
+                })?;
+            for (env, s) in sums.iter_mut().enumerate() {
+                if done[env].is_some() {
+                    continue;
+                }
+                s[0] += f64::from(out.total[env]);
+                for u in 0..n_units {
+                    s[u + 1] += f64::from(out.unit(u)[env]);
+                }
+            }
+        }
         for &(env, tps) in &sr.episodes {
             done[env].get_or_insert((tps, step + 1));
+        }
+        // An env reset without a finished episode blew up: its sums so far are dropped.
+        for (env, s) in sums.iter_mut().enumerate() {
+            if done[env].is_none() && sr.dones[env] != Done::No {
+                s.iter_mut().for_each(|v| *v = 0.0);
+            }
         }
         if done.iter().all(Option::is_some) {
             break;
@@ -317,11 +381,24 @@ pub fn play(policy: &Policy, episodes: usize, seed: u64) -> Result<PlayReport, T
     // finished another within the steps run.
     let eps: Vec<f64> = done.iter().flatten().map(|d| d.0).collect();
     let tps = eps.iter().sum::<f64>() / eps.len() as f64;
+    let mut units = BTreeMap::new();
+    if let Some(r) = &reward {
+        let steps: u32 = done.iter().flatten().map(|d| d.1).sum();
+        let names = std::iter::once("total".to_string()).chain(r.units().iter().cloned());
+        for (u, name) in names.enumerate() {
+            let sum: f64 = (0..episodes)
+                .filter(|&e| done[e].is_some())
+                .map(|e| sums[e][u])
+                .sum();
+            units.insert(name, sum / f64::from(steps.max(1)));
+        }
+    }
     Ok(PlayReport {
         task: policy.task.clone(),
         blown_up: episodes - eps.len(),
         lengths: done.iter().flatten().map(|d| d.1).collect(),
         episodes: eps,
         tps,
+        units,
     })
 }

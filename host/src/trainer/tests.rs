@@ -403,3 +403,72 @@ fn a_session_advanced_in_steps_gives_the_rows_of_one_run_at_once() {
     assert_eq!(a, b);
     assert_eq!(whole.policy, stepped.policy);
 }
+
+/// A metric: unit `step` is the number of the call (1, 2, …), `one` is 1, the total their sum.
+struct Counts {
+    units: Vec<String>,
+    width: usize,
+    calls: usize,
+}
+
+impl RewardFn for Counts {
+    fn units(&self) -> &[String] {
+        &self.units
+    }
+    fn row_width(&self) -> usize {
+        self.width
+    }
+    fn compute(
+        &mut self,
+        _obs: &[f32],
+        n: usize,
+        out: &mut RewardOutput,
+    ) -> Result<(), RewardError> {
+        self.calls += 1;
+        out.n_envs = n;
+        out.total = vec![self.calls as f32 + 1.0; n];
+        out.units = [vec![self.calls as f32; n], vec![1.0; n]].concat();
+        Ok(())
+    }
+}
+
+#[test]
+fn a_scored_play_averages_the_metric_over_each_counted_episodes_own_steps() {
+    let cfg = TrainConfig {
+        steps: 2 * 512,
+        envs: 8,
+        ppo: PpoConfig {
+            batch_steps: 512,
+            ..PpoConfig::default()
+        },
+        ..TrainConfig::default()
+    };
+    let mut r = crate::compiler::native::human::native("cart-pole").unwrap();
+    let rep = train(&cfg, r.as_mut(), "human", None, &mut |_| {}).unwrap();
+    let width = r.row_width();
+    let mut metric = Counts {
+        units: vec!["step".into(), "one".into()],
+        width,
+        calls: 0,
+    };
+    let p = play_scored(&rep.policy, 6, 3, &mut metric).unwrap();
+    let plain = play(&rep.policy, 6, 3).unwrap();
+    assert_eq!(p.lengths, plain.lengths, "scoring does not change the play");
+    assert!(plain.units.is_empty());
+    // An untrained cart-pole policy's episodes differ in length; each counts its own steps
+    // 1..=L and none after its end.
+    let lens: Vec<f64> = p.lengths.iter().map(|&l| f64::from(l)).collect();
+    assert!(lens.iter().any(|&l| l != lens[0]), "{lens:?}");
+    let want = lens.iter().map(|l| l * (l + 1.0) / 2.0).sum::<f64>() / lens.iter().sum::<f64>();
+    assert!(
+        (p.units["step"] - want).abs() < 1e-9,
+        "{:?} vs {want}",
+        p.units
+    );
+    assert_eq!(p.units["one"], 1.0);
+    assert!((p.units["total"] - want - 1.0).abs() < 1e-9);
+    // A metric for another task's rows is refused before any step.
+    metric.width += 1;
+    let e = play_scored(&rep.policy, 2, 3, &mut metric).unwrap_err();
+    assert!(e.to_string().contains("rows of"), "{e}");
+}

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
-use super::common::{Failure, Outcome, print_json};
+use super::common::{Failure, Outcome, open_reward, print_json};
 use sdkre::render::{self, GifOptions};
+use sdkre::sandbox::SandboxLimits;
 use sdkre::trainer::{self, Policy};
 
 /// Arguments of `sdkre play`.
@@ -33,6 +34,14 @@ pub struct PlayArgs {
     /// Frame size of the GIF, WIDTHxHEIGHT.
     #[arg(long, default_value = "480x360", value_parser = parse_size, requires = "gif")]
     size: (u16, u16),
+    /// Also compute this reward on every step of the counted episodes and print the mean per
+    /// step of its total and each unit: a metric to judge the policy by (a component, a reward
+    /// source, or `human`). It does not change the actions.
+    #[arg(long, value_name = "REWARD", conflicts_with = "gif")]
+    reward: Option<String>,
+    /// Run `--reward human` natively instead of sandboxed.
+    #[arg(long, requires = "reward")]
+    native: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -55,7 +64,7 @@ fn parse_size(s: &str) -> Result<(u16, u16), String> {
 pub fn run(a: PlayArgs) -> Outcome {
     match &a.gif {
         Some(out) => gif(&a, out),
-        None => play(&a.dir, a.episodes, a.seed, a.json),
+        None => play(&a),
     }
 }
 
@@ -89,11 +98,19 @@ fn gif(a: &PlayArgs, out: &Path) -> Outcome {
     Ok(())
 }
 
-fn play(dir: &Path, episodes: usize, seed: u64, json: bool) -> Outcome {
-    let policy = Policy::load(&dir.join("policy.json")).map_err(|e| Failure::work("input", e))?;
-    let report =
-        trainer::play(&policy, episodes, seed).map_err(|e| Failure::work(e.category(), e))?;
-    if json {
+fn play(a: &PlayArgs) -> Outcome {
+    let policy = Policy::load(&a.dir.join("policy.json")).map_err(|e| Failure::work("input", e))?;
+    let report = match &a.reward {
+        None => trainer::play(&policy, a.episodes, a.seed),
+        Some(what) => {
+            let (opened, _sandbox) =
+                open_reward(what, &policy.task, a.native, SandboxLimits::default())?;
+            let mut reward = opened.into_fn();
+            trainer::play_scored(&policy, a.episodes, a.seed, reward.as_mut())
+        }
+    }
+    .map_err(|e| Failure::work(e.category(), e))?;
+    if a.json {
         print_json(&serde_json::to_value(&report).expect("json"));
     } else {
         let mean_len = report.lengths.iter().map(|&l| f64::from(l)).sum::<f64>()
@@ -110,6 +127,12 @@ fn play(dir: &Path, episodes: usize, seed: u64, json: bool) -> Outcome {
                 "{} episode(s) ended in a physics blow-up (a body past the task's max_body_speed) and do not count",
                 report.blown_up
             );
+        }
+        if let Some(what) = &a.reward {
+            println!("{what}, mean per step over the counted episodes:");
+            for (name, v) in &report.units {
+                println!("  {name:<24} {v:>12.5}");
+            }
         }
     }
     let _ = std::io::stdout().flush();
