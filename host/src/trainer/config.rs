@@ -52,7 +52,9 @@ pub struct PpoConfig {
     pub ent_coef: f32,
     /// Value loss coefficient.
     pub vf_coef: f32,
-    /// Global gradient-norm clip.
+    /// Global gradient-norm clip (`inf` turns it off; JSON, which has no infinity, writes the
+    /// string `"inf"`).
+    #[serde(with = "maybe_inf")]
     pub max_grad_norm: f32,
     /// Hidden layer widths of actor and critic.
     pub hidden: Vec<usize>,
@@ -258,9 +260,65 @@ impl TrainConfig {
     }
 }
 
+/// An `f32` that may be infinite, in formats with and without infinity: written as a number when
+/// finite and as `"inf"` otherwise; read from a number, `"inf"`, or `null` (what serde_json
+/// wrote for infinity before, so older `config.json` files resume).
+mod maybe_inf {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f32, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_infinite() && *v > 0.0 {
+            s.serialize_str("inf")
+        } else {
+            s.serialize_f32(*v)
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Num(f32),
+        Text(String),
+        Null(()),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+        match Repr::deserialize(d)? {
+            Repr::Num(v) => Ok(v),
+            Repr::Null(()) => Ok(f32::INFINITY),
+            Repr::Text(t) if matches!(t.as_str(), "inf" | "+inf" | "infinity") => Ok(f32::INFINITY),
+            Repr::Text(t) => Err(serde::de::Error::custom(format!(
+                "`{t}` is not a number (write a number, or inf for none)"
+            ))),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_infinite_grad_norm_round_trips_through_json_and_toml() {
+        let c: TrainConfig = toml::from_str("[ppo]\nmax_grad_norm = inf\n").unwrap();
+        assert_eq!(c.ppo.max_grad_norm, f32::INFINITY);
+        let json = serde_json::to_string(&c).unwrap();
+        assert!(json.contains("\"max_grad_norm\":\"inf\""), "{json}");
+        let back: TrainConfig = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, c);
+        // A config.json written before (serde_json turns infinity into null) still loads.
+        let old = json.replace("\"inf\"", "null");
+        let back: TrainConfig = serde_json::from_str(&old).unwrap();
+        assert_eq!(back.ppo.max_grad_norm, f32::INFINITY);
+        let finite: TrainConfig = serde_json::from_str(r#"{"ppo":{"max_grad_norm":0.5}}"#).unwrap();
+        assert_eq!(finite.ppo.max_grad_norm, 0.5);
+        assert_eq!(
+            toml::from_str::<TrainConfig>(&toml::to_string(&finite).unwrap()).unwrap(),
+            finite
+        );
+        let e = serde_json::from_str::<TrainConfig>(r#"{"ppo":{"max_grad_norm":"big"}}"#);
+        assert!(e.is_err());
+    }
 
     #[test]
     fn configs_load_partially_and_inconsistent_ones_are_refused() {
