@@ -391,20 +391,17 @@ fn train_writes_log_config_and_policy_and_play_evaluates_it() {
     assert!(play.get("units").is_none(), "{play}");
     // Scored by a reward (here the human one) as a metric: the same episodes, and the mean per
     // step of its total and every unit.
-    let scored: serde_json::Value = serde_json::from_str(
-        &ok(&[
-            "play",
-            p(&out),
-            "--episodes",
-            "3",
-            "--reward",
-            "human",
-            "--native",
-            "--json",
-        ])
-        .stdout,
-    )
-    .unwrap();
+    let scored_args = [
+        "play",
+        p(&out),
+        "--episodes",
+        "3",
+        "--reward",
+        "human",
+        "--native",
+    ];
+    let scored: serde_json::Value =
+        serde_json::from_str(&ok(&[&scored_args[..], &["--json"]].concat()).stdout).unwrap();
     assert_eq!(scored["episodes"], play["episodes"]);
     let units = scored["units"].as_object().unwrap();
     assert_eq!(units.len(), 5, "{units:?}");
@@ -413,16 +410,7 @@ fn train_writes_log_config_and_policy_and_play_evaluates_it() {
     // The total is upright_reward less small penalties, or -2 at the failing step.
     let total = units["total"].as_f64().unwrap();
     assert!(total < upright && total > upright - 0.1, "{units:?}");
-    let text = ok(&[
-        "play",
-        p(&out),
-        "--episodes",
-        "3",
-        "--reward",
-        "human",
-        "--native",
-    ])
-    .stdout;
+    let text = ok(&scored_args).stdout;
     assert!(
         text.contains("human, mean per step over the counted episodes:"),
         "{text}"
