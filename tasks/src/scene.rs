@@ -1,17 +1,15 @@
 //! What one frame of a rollout shows: an environment's solids as triangle meshes in world
 //! coordinates, for `sdkre play --gif`.
 //!
-//! A task with colliders is drawn from them (the task's own shapes, tessellated by parry); a
-//! halfspace is the floor. The built-in tasks whose bodies have no colliders (the cart-pole's cart
+//! A task with colliders is drawn from them by its backend (the task's own shapes, tessellated
+//! by parry; a halfspace is the floor). The built-in tasks whose bodies have no colliders (the cart-pole's cart
 //! and pole, the quadcopter's frame) add solids of their real dimensions at their bodies' poses.
 
-use rapier3d::parry::shape::{Ball, Capsule, Cuboid, Cylinder, TypedShape};
-use rapier3d::prelude::*;
+use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, TypedShape};
 
-use crate::world::World;
-
-/// rapier's pose and vector types, for callers that build scenes.
-pub use rapier3d::prelude::{Pose, Vector};
+use crate::math::Rotation;
+/// The pose and vector types, for callers that build scenes.
+pub use crate::math::{Pose, Vector};
 
 /// How a mesh is coloured.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -87,19 +85,20 @@ impl Scene {
     }
 
     /// Adds a collider's shape at `pose` (for a marker drawn in the shape of a body: a goal).
-    pub fn add_shape(
-        &mut self,
-        shape: &dyn rapier3d::parry::shape::Shape,
-        pose: &Pose,
-        tint: Tint,
-    ) {
+    pub fn add_shape(&mut self, shape: &dyn parry3d::shape::Shape, pose: &Pose, tint: Tint) {
         if let Some((vertices, triangles)) = tessellate(shape) {
             self.push(vertices, triangles, pose, tint);
         }
     }
 
     /// Adds a mesh given in its own frame, placed at `pose`.
-    fn push(&mut self, vertices: Vec<Vector>, triangles: Vec<[u32; 3]>, pose: &Pose, tint: Tint) {
+    pub(crate) fn push(
+        &mut self,
+        vertices: Vec<Vector>,
+        triangles: Vec<[u32; 3]>,
+        pose: &Pose,
+        tint: Tint,
+    ) {
         self.meshes.push(Mesh {
             vertices: vertices
                 .into_iter()
@@ -109,43 +108,12 @@ impl Scene {
             tint,
         });
     }
-
-    /// Adds every collider of `world`: a halfspace becomes the floor; a shape parry cannot
-    /// tessellate here (meshes, heightfields) is left out. Dynamic bodies are tinted in the order
-    /// of their handles.
-    pub fn add_colliders(&mut self, world: &World) {
-        let mut bodies: Vec<RigidBodyHandle> = world
-            .sets
-            .colliders
-            .iter()
-            .filter_map(|(_, c)| c.parent())
-            .filter(|h| world.sets.bodies[*h].is_dynamic())
-            .collect();
-        bodies.sort_by_key(|h| h.into_raw_parts());
-        bodies.dedup();
-        for (_, c) in world.sets.colliders.iter() {
-            let tint = match c.parent() {
-                Some(h) if world.sets.bodies[h].is_dynamic() => {
-                    let k = bodies.iter().position(|b| *b == h).unwrap_or(0);
-                    Tint::Body((k % 256) as u8)
-                }
-                _ => Tint::Fixed,
-            };
-            let pose = c.position();
-            if let TypedShape::HalfSpace(_) = c.shape().as_typed_shape() {
-                self.floor = Some(pose.translation.z);
-                continue;
-            }
-            let Some((vertices, triangles)) = tessellate(c.shape()) else {
-                continue;
-            };
-            self.push(vertices, triangles, pose, tint);
-        }
-    }
 }
 
 /// A shape as triangles in its own frame, when parry can tessellate it here.
-fn tessellate(shape: &dyn rapier3d::parry::shape::Shape) -> Option<(Vec<Vector>, Vec<[u32; 3]>)> {
+pub(crate) fn tessellate(
+    shape: &dyn parry3d::shape::Shape,
+) -> Option<(Vec<Vector>, Vec<[u32; 3]>)> {
     Some(match shape.as_typed_shape() {
         TypedShape::Cuboid(s) => s.to_trimesh(),
         TypedShape::Ball(s) => s.to_trimesh(AROUND, POLES),
@@ -159,44 +127,6 @@ fn tessellate(shape: &dyn rapier3d::parry::shape::Shape) -> Option<(Vec<Vector>,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::Sets;
-
-    #[test]
-    fn colliders_become_meshes_at_their_poses_and_a_halfspace_the_floor() {
-        let mut sets = Sets::default();
-        let ground = sets.bodies.insert(RigidBodyBuilder::fixed());
-        sets.colliders.insert_with_parent(
-            ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z)),
-            ground,
-            &mut sets.bodies,
-        );
-        let b = sets.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(Vector::new(3.0, 0.0, 1.0))
-                .can_sleep(false),
-        );
-        sets.colliders.insert_with_parent(
-            ColliderBuilder::cuboid(0.5, 0.5, 0.5),
-            b,
-            &mut sets.bodies,
-        );
-        let world = World::new(sets, IntegrationParameters::default());
-        let mut s = Scene::default();
-        s.add_colliders(&world);
-        assert_eq!(s.floor, Some(0.0));
-        assert_eq!(s.meshes.len(), 1);
-        let m = &s.meshes[0];
-        assert_eq!(m.tint, Tint::Body(0));
-        assert_eq!(m.triangles.len(), 12);
-        let xs: Vec<f32> = m.vertices.iter().map(|v| v[0]).collect();
-        let (lo, hi) = xs
-            .iter()
-            .fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
-        assert!(
-            (lo - 2.5).abs() < 1e-4 && (hi - 3.5).abs() < 1e-4,
-            "{lo} {hi}"
-        );
-    }
 
     #[test]
     fn cylinders_and_capsules_stand_along_z() {

@@ -359,23 +359,60 @@ impl TaskSpec {
 mod tests {
     use super::*;
 
+    /// The SDK's `obs/mod.rs`: one module per built-in task.
+    fn sdk_obs_mod(modules: &[String]) -> String {
+        let mut s = String::from(
+            "//! Typed observation views of the built-in tasks, for native builds of reward sources.\n\
+             //!\n\
+             //! Each file, and this list, is generated from the built-in tasks' specs by\n\
+             //! `SDKRE_BLESS=1 cargo test -p sdkre-tasks`; a test of the tasks crate fails when a file\n\
+             //! here no longer matches its task.\n\n\
+             // Generated files: formatted by their generator, not by rustfmt.\n",
+        );
+        for m in modules {
+            let _ = writeln!(s, "#[rustfmt::skip]\npub mod {m};");
+        }
+        s
+    }
+
     #[test]
     fn sdk_obs_views_match_the_task_specs() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../guests/sdk/src/obs");
         let bless = std::env::var_os("SDKRE_BLESS").is_some();
+        let stale = "is stale: run SDKRE_BLESS=1 cargo test -p sdkre-tasks";
+        let mut modules = Vec::new();
         for t in crate::built_ins() {
             let spec = t.spec;
-            let path = dir.join(format!("{}.rs", spec.name.replace('-', "_")));
+            let module = spec.name.replace('-', "_");
+            let path = dir.join(format!("{module}.rs"));
             let want = spec.sdk_obs_module();
             if bless {
                 std::fs::write(&path, &want).unwrap();
             }
             let have = std::fs::read_to_string(&path).unwrap_or_default();
-            assert_eq!(
-                have,
-                want,
-                "{} is stale: run SDKRE_BLESS=1 cargo test -p sdkre-tasks",
-                path.display()
+            assert_eq!(have, want, "{} {stale}", path.display());
+            modules.push(module);
+        }
+        modules.sort();
+        let path = dir.join("mod.rs");
+        let want = sdk_obs_mod(&modules);
+        if bless {
+            std::fs::write(&path, &want).unwrap();
+        }
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap_or_default(),
+            want,
+            "{} {stale}",
+            path.display()
+        );
+        // No view of a task that is no longer built in.
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let name = e.unwrap().file_name().to_string_lossy().into_owned();
+            let stem = name.trim_end_matches(".rs");
+            assert!(
+                stem == "mod" || modules.iter().any(|m| m == stem),
+                "{}/{name} is no built-in task's view: remove it",
+                dir.display()
             );
         }
     }

@@ -119,41 +119,9 @@ pub mod human {
     use super::{NativeError, NativeReward};
     use crate::reward::RewardFn;
 
-    human!(cart_pole, "cart-pole", "../../../guests/human/cart_pole.rs");
-    human!(
-        ball_balance,
-        "ball-balance",
-        "../../../guests/human/ball_balance.rs"
-    );
-    human!(
-        quadcopter,
-        "quadcopter",
-        "../../../guests/human/quadcopter.rs"
-    );
-
-    human!(ant, "ant", "../../../guests/human/ant.rs");
-    human!(humanoid, "humanoid", "../../../guests/human/humanoid.rs");
-    human!(
-        shadow_hand,
-        "shadow-hand",
-        "../../../guests/human/shadow_hand.rs"
-    );
-    human!(
-        allegro_hand,
-        "allegro-hand",
-        "../../../guests/human/allegro_hand.rs"
-    );
-
-    /// (task, source) of every human reward.
-    pub const SOURCES: &[(&str, &str)] = &[
-        (cart_pole::TASK, cart_pole::SOURCE),
-        (ball_balance::TASK, ball_balance::SOURCE),
-        (quadcopter::TASK, quadcopter::SOURCE),
-        (ant::TASK, ant::SOURCE),
-        (humanoid::TASK, humanoid::SOURCE),
-        (shadow_hand::TASK, shadow_hand::SOURCE),
-        (allegro_hand::TASK, allegro_hand::SOURCE),
-    ];
+    // One `human!` per file of `guests/human/`, `SOURCES` and `native_of`, listed by the
+    // build script.
+    include!(concat!(env!("OUT_DIR"), "/human.rs"));
 
     /// The source of a task's human reward.
     pub fn source(task: &str) -> Option<&'static str> {
@@ -190,16 +158,7 @@ pub mod human {
                 rejection,
             })?
             .units;
-        Ok(match task {
-            "cart-pole" => Box::new(NativeReward::new(cart_pole::compute_reward, &units)),
-            "ball-balance" => Box::new(NativeReward::new(ball_balance::compute_reward, &units)),
-            "quadcopter" => Box::new(NativeReward::new(quadcopter::compute_reward, &units)),
-            "ant" => Box::new(NativeReward::new(ant::compute_reward, &units)),
-            "humanoid" => Box::new(NativeReward::new(humanoid::compute_reward, &units)),
-            "shadow-hand" => Box::new(NativeReward::new(shadow_hand::compute_reward, &units)),
-            "allegro-hand" => Box::new(NativeReward::new(allegro_hand::compute_reward, &units)),
-            _ => return Err(NativeError::NoHumanReward(task.to_string())),
-        })
+        native_of(task, &units).ok_or_else(|| NativeError::NoHumanReward(task.to_string()))
     }
 
     #[cfg(test)]

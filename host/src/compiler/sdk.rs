@@ -12,66 +12,8 @@ use crate::util::hash::sha256_hex;
 /// The wit-bindgen the SDK is built with; must match the root `Cargo.toml` (a test checks).
 pub const WIT_BINDGEN_REQ: &str = "=0.57.1";
 
-/// Files of the SDK as embedded in this binary: (path in the workspace, contents).
-pub const SDK_FILES: &[(&str, &str)] = &[
-    (
-        "guests/sdk/src/lib.rs",
-        include_str!("../../../guests/sdk/src/lib.rs"),
-    ),
-    (
-        "guests/sdk/src/batch.rs",
-        include_str!("../../../guests/sdk/src/batch.rs"),
-    ),
-    (
-        "guests/sdk/src/contract.rs",
-        include_str!("../../../guests/sdk/src/contract.rs"),
-    ),
-    (
-        "guests/sdk/src/dict.rs",
-        include_str!("../../../guests/sdk/src/dict.rs"),
-    ),
-    (
-        "guests/sdk/src/export.rs",
-        include_str!("../../../guests/sdk/src/export.rs"),
-    ),
-    (
-        "guests/sdk/src/math.rs",
-        include_str!("../../../guests/sdk/src/math.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/mod.rs",
-        include_str!("../../../guests/sdk/src/obs/mod.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/cart_pole.rs",
-        include_str!("../../../guests/sdk/src/obs/cart_pole.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/ball_balance.rs",
-        include_str!("../../../guests/sdk/src/obs/ball_balance.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/quadcopter.rs",
-        include_str!("../../../guests/sdk/src/obs/quadcopter.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/ant.rs",
-        include_str!("../../../guests/sdk/src/obs/ant.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/humanoid.rs",
-        include_str!("../../../guests/sdk/src/obs/humanoid.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/shadow_hand.rs",
-        include_str!("../../../guests/sdk/src/obs/shadow_hand.rs"),
-    ),
-    (
-        "guests/sdk/src/obs/allegro_hand.rs",
-        include_str!("../../../guests/sdk/src/obs/allegro_hand.rs"),
-    ),
-    ("wit/reward.wit", include_str!("../../../wit/reward.wit")),
-];
+// SDK_FILES: every file of `guests/sdk/src` and `wit/`, listed by the build script.
+include!(concat!(env!("OUT_DIR"), "/sdk_files.rs"));
 
 const WORKSPACE_LOCK: &str = include_str!("../../../Cargo.lock");
 

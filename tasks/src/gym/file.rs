@@ -10,30 +10,17 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::robot::TaskFileError;
-use crate::robot::file::OfflineUnit;
-use crate::robot::load::{Lines, valid_field_name, valid_task_name};
-use crate::spec::{Field, FieldKind, TaskSpec};
+use crate::file::fields::{FieldNames, kind_of};
+use crate::file::{Header, Lines, Simulator, Split, TaskFileError};
+use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
 
-/// A Gymnasium task file as written.
+/// A Gymnasium task file's part (beside the shared header), as written.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GymFile {
-    /// Task identifier (lower-case letters, digits and `-`).
-    pub name: String,
-    /// One or two sentences for the language model: what the agent must do.
-    pub description: String,
-    /// The environment sdkre's PPO steps (optional when `[trainer]` trains it).
+    /// The environment sdkre's PPO steps (absent when the header's `[trainer]` trains it).
     pub gymnasium: Option<Environment>,
-    /// A training command of the user's own that trains each candidate instead of sdkre's PPO.
-    pub trainer: Option<Trainer>,
-    /// Steps after which an episode is truncated (passed to `gymnasium.make`).
-    pub max_episode_steps: u32,
-    /// Seconds per step, as the language model sees it (default: the environment's `dt`, when
-    /// it has one, is only checked against this; 0 when unknown).
-    #[serde(default)]
-    pub control_dt: f32,
     /// The observation fields, in order: what the policy sees and the reward reads. Together
     /// they cover every value of the environment's observation.
     pub obs: Vec<ObsSlice>,
@@ -45,11 +32,6 @@ pub struct GymFile {
     pub actions: Vec<String>,
     /// The task's performance score.
     pub tps: Tps,
-    /// Training settings for this task: a partial `sdkre train` config.
-    pub train: Option<toml::Table>,
-    /// The offline proposer's unit library for this task.
-    #[serde(default)]
-    pub offline: Vec<OfflineUnit>,
 }
 
 /// `[gymnasium]`: how the environment is made.
@@ -66,26 +48,6 @@ pub struct Environment {
     /// The Python interpreter (a command on PATH, or a path relative to this file); the
     /// environment variable `SDKRE_PYTHON` overrides it. Default `python3`.
     pub python: Option<String>,
-}
-
-/// `[trainer]`: a command that trains one candidate. It gets the candidate's reward component
-/// and a directory, and writes `log.jsonl` there through `sdkre.TrainingLog` (Python), one row per
-/// iteration with the env-steps, the TPS, the mean total reward and every unit's mean.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Trainer {
-    /// The program and its arguments; `{reward}` (the component, `.wasm`), `{out}` (the
-    /// directory the log goes to), `{steps}` (the env-step budget), `{seed}`, `{task}` (this
-    /// file) and `{python}` (`SDKRE_PYTHON`, else `python3`) are replaced in every argument. Run
-    /// from this file's directory.
-    pub command: Vec<String>,
-    /// Seconds after which the command is stopped and the candidate fails (default one hour).
-    #[serde(default = "hour")]
-    pub timeout_secs: u64,
-}
-
-fn hour() -> u64 {
-    3600
 }
 
 /// `[[obs]]`: values of the environment's observation.
@@ -146,7 +108,9 @@ pub struct Tps {
 /// A loaded Gymnasium task: its file, where it is, and the spec derived from it.
 #[derive(Clone, Debug)]
 pub struct GymDef {
-    /// The file, as written.
+    /// The file's shared header.
+    pub header: Header,
+    /// The file's part, as written.
     pub file: GymFile,
     /// The file's path.
     pub path: std::path::PathBuf,
@@ -158,113 +122,21 @@ pub struct GymDef {
     pub obs_size: usize,
 }
 
-fn kind_of(
-    l: &Lines<'_>,
-    name: &str,
-    kind: Option<&str>,
-    width: usize,
-) -> Result<FieldKind, TaskFileError> {
-    let k = match kind {
-        None if width == 1 => FieldKind::Scalar,
-        None | Some("array") => FieldKind::Array,
-        Some("scalar") => FieldKind::Scalar,
-        Some("vec3") => FieldKind::Vec3,
-        Some("quat") => FieldKind::Quat,
-        Some(k) => {
-            return Err(l.at(
-                l.of(k),
-                format!("field `{name}`: kind = \"{k}\" is not one of scalar, vec3, quat, array"),
-            ));
-        }
-    };
-    let fits = match k {
-        FieldKind::Scalar => width == 1,
-        FieldKind::Vec3 => width == 3,
-        FieldKind::Quat => width == 4,
-        FieldKind::Array => width >= 1,
-    };
-    if !fits {
-        return Err(l.at(
-            l.of(name),
-            format!("field `{name}`: a {k:?} has the wrong number of values ({width})"),
-        ));
-    }
-    Ok(k)
-}
-
 /// Parses a Gymnasium task file's text (`path` names it in errors and anchors relative paths).
 pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
-    let l = Lines::new(path, text);
-    let file: GymFile = toml::from_str(text).map_err(|e| l.toml(&e))?;
-    if !valid_task_name(&file.name) {
-        return Err(l.at(
-            l.of(&file.name),
-            format!(
-                "name `{}`: a task name is lower-case letters, digits and `-`",
-                file.name
-            ),
-        ));
-    }
+    parse_split(&crate::file::split(text, path)?, path)
+}
+
+/// Reads a Gymnasium (or trainer-only) task file already split into its header and part.
+pub fn parse_split(s: &Split<'_>, path: &Path) -> Result<GymDef, TaskFileError> {
+    let l = &s.lines;
+    let file: GymFile = s.part()?;
+    debug_assert!(matches!(
+        s.simulator,
+        Simulator::Gymnasium | Simulator::TrainerOnly
+    ));
     if let Some(env) = &file.gymnasium {
-        match (&env.id, &env.make) {
-            (Some(_), None) | (None, Some(_)) => {}
-            _ => {
-                return Err(l.at(
-                    l.key("[gymnasium]"),
-                    "[gymnasium]: give either `id` (a registered environment) or `make` \
-                     (`module:callable`), not both or neither"
-                        .into(),
-                ));
-            }
-        }
-        if let Some(m) = &env.make
-            && !m
-                .split_once(':')
-                .is_some_and(|(a, b)| !a.is_empty() && !b.is_empty())
-        {
-            return Err(l.at(
-                l.key("make"),
-                format!("make = \"{m}\": write `module:callable`"),
-            ));
-        }
-    }
-    match &file.trainer {
-        None if file.gymnasium.is_none() => {
-            return Err(l.at(
-                1,
-                "the file names no environment: add a [gymnasium] table (an environment \
-                 sdkre's PPO steps) or a [trainer] table (a command that trains each candidate)"
-                    .into(),
-            ));
-        }
-        Some(t) if t.command.is_empty() || t.command[0].is_empty() => {
-            return Err(l.at(
-                l.key("command"),
-                "[trainer] command = []: give the program and its arguments".into(),
-            ));
-        }
-        Some(t) if t.timeout_secs == 0 => {
-            return Err(l.at(
-                l.key("timeout_secs"),
-                "[trainer] timeout_secs must be positive".into(),
-            ));
-        }
-        _ => {}
-    }
-    if file.max_episode_steps == 0 {
-        return Err(l.at(
-            l.key("max_episode_steps"),
-            "max_episode_steps must be positive".into(),
-        ));
-    }
-    if !(file.control_dt.is_finite() && file.control_dt >= 0.0) {
-        return Err(l.at(
-            l.key("control_dt"),
-            format!(
-                "control_dt = {}: must be a positive number",
-                file.control_dt
-            ),
-        ));
+        check_environment(env, l)?;
     }
     if file.obs.is_empty() {
         return Err(l.at(1, "the task observes nothing: add [[obs]] fields".into()));
@@ -275,26 +147,35 @@ pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
             "actions = []: write one line per action value".into(),
         ));
     }
-    let mut names = std::collections::HashSet::new();
-    let mut check_name = |name: &str| {
-        if !valid_field_name(name) {
-            return Err(l.at(
-                l.of(name),
-                format!(
-                    "field `{name}`: a field name is a lower-case Rust identifier (not a \
-                     keyword, not `actions`)"
-                ),
-            ));
-        }
-        if !names.insert(name.to_string()) {
-            return Err(l.at(l.of(name), format!("field `{name}` is defined twice")));
-        }
-        Ok(())
-    };
+    let mut names = FieldNames::default();
+    let (obs, slices) = obs_fields(&file, &mut names, l)?;
+    let obs_size = slices.iter().map(|s| s.1).max().unwrap_or(0);
+    covered(&slices, obs_size, l)?;
+    let extra = extra_fields(&file, &mut names, l)?;
+    let spec = spec(&s.header, &file, obs, extra);
+    Ok(GymDef {
+        header: s.header.clone(),
+        file,
+        path: path.to_path_buf(),
+        spec,
+        slices,
+        obs_size,
+    })
+}
+
+/// `[start, end)` of the environment's observation.
+type Slice = (usize, usize);
+
+/// The `[[obs]]` fields and the slice of the observation each reads.
+fn obs_fields(
+    file: &GymFile,
+    names: &mut FieldNames,
+    l: &Lines<'_>,
+) -> Result<(Vec<Field>, Vec<Slice>), TaskFileError> {
     let mut obs = Vec::new();
     let mut slices = Vec::new();
     for f in &file.obs {
-        check_name(&f.name)?;
+        names.take(l, &f.name)?;
         let (a, b) = match (f.index, f.slice) {
             (Some(i), None) => (i, i + 1),
             (None, Some([a, b])) if a < b => (a, b),
@@ -321,34 +202,47 @@ pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
         obs.push(Field {
             name: f.name.clone().into(),
             width,
-            kind: kind_of(&l, &f.name, f.kind.as_deref(), width)?,
+            kind: kind_of(l, &f.name, f.kind.as_deref(), width)?,
             unit: f.unit.clone().into(),
             doc: f.doc.clone().into(),
         });
         slices.push((a, b));
     }
-    let obs_size = slices.iter().map(|s| s.1).max().unwrap_or(0);
-    let mut covered = vec![false; obs_size];
-    for &(a, b) in &slices {
+    Ok((obs, slices))
+}
+
+/// Every value of the observation is some field's.
+fn covered(slices: &[(usize, usize)], size: usize, l: &Lines<'_>) -> Result<(), TaskFileError> {
+    let mut covered = vec![false; size];
+    for &(a, b) in slices {
         covered[a..b].iter_mut().for_each(|c| *c = true);
     }
-    if let Some(gap) = covered.iter().position(|c| !c) {
-        let end = covered[gap..]
-            .iter()
-            .position(|c| *c)
-            .map_or(obs_size, |k| gap + k);
-        return Err(l.at(
-            l.key("[[obs]]"),
-            format!(
-                "the [[obs]] fields leave observation values {gap}..{end} undescribed: the \
-                 policy sees every value and the reward may read any, so give each a field \
-                 (an `array` field may take several)"
-            ),
-        ));
-    }
+    let Some(gap) = covered.iter().position(|c| !c) else {
+        return Ok(());
+    };
+    let end = covered[gap..]
+        .iter()
+        .position(|c| *c)
+        .map_or(size, |k| gap + k);
+    Err(l.at(
+        l.key("[[obs]]"),
+        format!(
+            "the [[obs]] fields leave observation values {gap}..{end} undescribed: the \
+             policy sees every value and the reward may read any, so give each a field \
+             (an `array` field may take several)"
+        ),
+    ))
+}
+
+/// The `[[extra]]` fields, read from `info`.
+fn extra_fields(
+    file: &GymFile,
+    names: &mut FieldNames,
+    l: &Lines<'_>,
+) -> Result<Vec<Field>, TaskFileError> {
     let mut extra = Vec::new();
     for f in &file.extra {
-        check_name(&f.name)?;
+        names.take(l, &f.name)?;
         if f.width == 0 {
             return Err(l.at(
                 l.of(&f.name),
@@ -358,11 +252,16 @@ pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
         extra.push(Field {
             name: f.name.clone().into(),
             width: f.width,
-            kind: kind_of(&l, &f.name, f.kind.as_deref(), f.width)?,
+            kind: kind_of(l, &f.name, f.kind.as_deref(), f.width)?,
             unit: f.unit.clone().into(),
             doc: f.doc.clone().into(),
         });
     }
+    Ok(extra)
+}
+
+/// The spec: the header's, the fields, one line per action, the TPS in words.
+fn spec(h: &Header, file: &GymFile, obs: Vec<Field>, extra: Vec<Field>) -> TaskSpec {
     let act_doc = file
         .actions
         .iter()
@@ -380,36 +279,50 @@ pub fn parse(text: &str, path: &Path) -> Result<GymDef, TaskFileError> {
         TpsAgg::Last => "its last value",
         TpsAgg::Max => "its largest value",
     };
-    let spec = TaskSpec {
-        name: file.name.clone().into(),
-        description: file.description.clone().into(),
+    TaskSpec {
+        name: h.name.clone().into(),
+        description: h.description.clone().into(),
         obs,
         extra,
         act_dim: file.actions.len(),
         act_doc: act_doc.into(),
-        max_episode_steps: file.max_episode_steps,
-        control_dt: file.control_dt,
+        max_episode_steps: h.max_episode_steps,
+        control_dt: h.control_dt.unwrap_or(0.0),
         tps_doc: format!(
             "{} ({source} per step, {agg} over the episode)",
             file.tps.doc
         )
         .into(),
-    };
-    Ok(GymDef {
-        file,
-        path: path.to_path_buf(),
-        spec,
-        slices,
-        obs_size,
-    })
+    }
+}
+
+/// `[gymnasium]`: an `id` or a `make`, not both.
+fn check_environment(env: &Environment, l: &Lines<'_>) -> Result<(), TaskFileError> {
+    match (&env.id, &env.make) {
+        (Some(_), None) | (None, Some(_)) => {}
+        _ => {
+            return Err(l.at(
+                l.key("[gymnasium]"),
+                "[gymnasium]: give either `id` (a registered environment) or `make` \
+                 (`module:callable`), not both or neither"
+                    .into(),
+            ));
+        }
+    }
+    if let Some(m) = &env.make
+        && !m
+            .split_once(':')
+            .is_some_and(|(a, b)| !a.is_empty() && !b.is_empty())
+    {
+        return Err(l.at(
+            l.key("make"),
+            format!("make = \"{m}\": write `module:callable`"),
+        ));
+    }
+    Ok(())
 }
 
 /// Loads the Gymnasium task file at `path`.
 pub fn load(path: &Path) -> Result<GymDef, TaskFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| TaskFileError {
-        file: path.display().to_string(),
-        line: 0,
-        message: format!("cannot read the task file: {e}"),
-    })?;
-    parse(&text, path)
+    parse(&crate::file::read(path)?, path)
 }

@@ -1,26 +1,29 @@
 //! Gymnasium environments as tasks: a task file ([`file`]) names the environment and describes its
-//! observation for the reward; [`GymTask`] steps a batch of it in Python worker processes
-//! ([`worker`]) and is a [`Task`] like the rapier ones, so the trainer, the logs, scoring,
-//! `evolve`, `compare` and `report` run on it unchanged.
+//! observation for the reward; [`GymWorkers`] is a [`Backend`] that steps a share of the batch in
+//! one Python worker process ([`worker`]), so the frame, the trainer, the logs, scoring,
+//! `evolve`, `compare` and `report` run on it as on any task.
 //!
 //! The policy sees the `[[obs]]` fields (slices of the environment's observation, in the file's
 //! order); the reward row is those fields, the `[[extra]]` fields read from `info`, then the
 //! action in [-1, 1]. The environment gets the action scaled to its action space's bounds. The
 //! TPS is a per-step value (the environment's reward or an `info` key) aggregated per episode.
-//! With `threads` > 1 the batch is split over as many worker processes, which step at once.
+//! With `threads` > 1 the frame gives each thread its own worker process, and they step at once.
+//! The worker resets an environment as soon as its episode ends (the step's answer carries the
+//! next episode's first observation), so the frame's reset of it costs no second round trip.
 
 pub mod file;
 pub mod worker;
 
 use std::path::Path;
 
+use rand::Rng;
+
 pub use file::{GymDef, GymFile};
 use worker::{Stepped, Worker};
 
-use crate::scene::Scene;
-use crate::spec::TaskSpec;
-use crate::tps::{EpisodeAcc, TpsTracker};
-use crate::{Done, StepResult, Task, TaskError, TaskStats};
+use crate::backend::{Backend, EnvRng};
+use crate::frame::Frame;
+use crate::{Task, TaskError};
 
 /// The interpreter a task file's environment runs in: `SDKRE_PYTHON`, else the file's
 /// `python` (a path relative to the file when it has a `/`), else `python3`.
@@ -29,13 +32,9 @@ pub fn python_of(def: &GymDef) -> String {
         return p.to_string_lossy().into_owned();
     }
     match def.file.gymnasium.as_ref().and_then(|g| g.python.as_ref()) {
-        Some(p) if p.contains('/') && !Path::new(p).is_absolute() => def
-            .path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(p)
-            .display()
-            .to_string(),
+        Some(p) if p.contains('/') && !Path::new(p).is_absolute() => {
+            crate::file::dir_of(&def.path).join(p).display().to_string()
+        }
         Some(p) => p.clone(),
         None => "python3".into(),
     }
@@ -50,17 +49,15 @@ fn config(def: &GymDef, envs: usize) -> Result<serde_json::Value, TaskError> {
                 .into(),
         ));
     };
-    let dir = def.path.parent().unwrap_or(Path::new("."));
-    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
     Ok(serde_json::json!({
         "id": g.id,
         "make": g.make,
         "kwargs": g.kwargs,
         "envs": envs,
-        "max_episode_steps": def.file.max_episode_steps,
+        "max_episode_steps": def.header.max_episode_steps,
         "info": def.file.extra.iter().map(|f| (f.info.clone(), f.width)).collect::<Vec<_>>(),
         "tps_info": def.file.tps.info,
-        "path": [dir.display().to_string()],
+        "path": [crate::file::dir_of(&def.path).display().to_string()],
     }))
 }
 
@@ -84,20 +81,23 @@ fn check(def: &GymDef, w: &Worker) -> Result<(), String> {
         ));
     }
     for (k, (lo, hi)) in h.act_low.iter().zip(&h.act_high).enumerate() {
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        let show = |v: &Option<f64>| v.map_or("an infinity".to_string(), |x| x.to_string());
+        if !matches!((lo, hi), (Some(lo), Some(hi)) if lo < hi) {
             return Err(format!(
-                "action {k}'s bounds are [{lo}, {hi}]: sdkre scales actions from [-1, 1] to \
-                 finite bounds (wrap the environment in gymnasium.wrappers.RescaleAction)"
+                "action {k}'s bounds are [{}, {}]: sdkre scales actions from [-1, 1] to \
+                 finite bounds (wrap the environment in gymnasium.wrappers.RescaleAction)",
+                show(lo),
+                show(hi)
             ));
         }
     }
     if let Some(m) = h.max_episode_steps
-        && m < def.file.max_episode_steps
+        && m < def.header.max_episode_steps
     {
         return Err(format!(
             "the environment truncates its episodes at {m} steps; the task file says \
              max_episode_steps = {}",
-            def.file.max_episode_steps
+            def.header.max_episode_steps
         ));
     }
     Ok(())
@@ -120,71 +120,63 @@ fn info_width(def: &GymDef) -> usize {
     def.file.extra.iter().map(|f| f.width).sum()
 }
 
-/// A batch of a Gymnasium environment.
-pub struct GymTask {
-    spec: TaskSpec,
-    slices: Vec<(usize, usize)>,
-    agg: crate::tps::TpsAgg,
-    workers: Vec<Worker>,
-    /// Per worker: its last answer.
-    stepped: Vec<Stepped>,
-    n: usize,
-    /// Scale and offset of each action value: `low + (a + 1) / 2 * (high - low)`.
-    scale: Vec<(f32, f32)>,
-    obs: Vec<f32>,
-    full: Vec<f32>,
-    sent: Vec<f32>,
-    episodes: Vec<EpisodeAcc>,
-    tracker: TpsTracker,
-    /// Why the last reset failed (`reset` cannot fail: the message comes with the next step).
-    broken: Option<String>,
+/// `n_envs` environments of the file's environment over `threads` worker processes.
+pub fn make(def: &GymDef, n_envs: usize, threads: usize) -> Result<Box<dyn Task>, TaskError> {
+    let frame = Frame::new(
+        def.spec.clone(),
+        def.file.tps.agg,
+        n_envs,
+        threads,
+        |_, _, count| GymWorkers::new(def, count),
+    )?;
+    Ok(Box::new(frame))
 }
 
-impl GymTask {
-    /// `n_envs` environments over `threads` worker processes.
-    pub fn new(def: &GymDef, n_envs: usize, threads: usize) -> Result<GymTask, TaskError> {
-        let n = n_envs.max(1);
-        let k = threads.clamp(1, n);
-        let python = python_of(def);
-        let mut workers = Vec::with_capacity(k);
-        for i in 0..k {
-            let envs = n / k + usize::from(i < n % k);
-            let w = Worker::start(&python, &config(def, envs)?, envs, info_width(def))
-                .map_err(|m| gym_error(def, m))?;
-            check(def, &w).map_err(|m| gym_error(def, m))?;
-            workers.push(w);
-        }
-        let h = &workers[0].hello;
+/// A share of a Gymnasium task's batch, stepped by one Python process.
+pub struct GymWorkers {
+    slices: Vec<(usize, usize)>,
+    worker: Worker,
+    stepped: Stepped,
+    act_dim: usize,
+    /// Scale and offset of each action value: `low + (a + 1) / 2 * (high - low)`.
+    scale: Vec<(f32, f32)>,
+    /// Each env's observation now (after its step, or after its reset), and its step's `info`.
+    current: Vec<f32>,
+    info: Vec<f32>,
+    /// Whether the worker already reset each env after the last step.
+    reset_by_worker: Vec<bool>,
+    sent: Vec<f32>,
+    buf: Vec<f32>,
+}
+
+impl GymWorkers {
+    /// A worker process with `envs` environments, checked against the file.
+    pub fn new(def: &GymDef, envs: usize) -> Result<GymWorkers, TaskError> {
+        let w = Worker::start(&python_of(def), &config(def, envs)?, envs, info_width(def))
+            .map_err(|m| gym_error(def, m))?;
+        check(def, &w).map_err(|m| gym_error(def, m))?;
+        let h = &w.hello;
         let scale = h
             .act_low
             .iter()
             .zip(&h.act_high)
-            .map(|(lo, hi)| (((hi - lo) / 2.0) as f32, ((hi + lo) / 2.0) as f32))
+            .map(|(lo, hi)| {
+                let (lo, hi) = (lo.unwrap_or_default(), hi.unwrap_or_default());
+                (((hi - lo) / 2.0) as f32, ((hi + lo) / 2.0) as f32)
+            })
             .collect();
-        Ok(GymTask {
-            spec: def.spec.clone(),
+        Ok(GymWorkers {
             slices: def.slices.clone(),
-            agg: def.file.tps.agg,
-            stepped: workers.iter().map(|_| Stepped::default()).collect(),
-            workers,
-            n,
+            act_dim: def.spec.act_dim,
+            current: vec![0.0; envs * w.obs],
+            info: vec![0.0; envs * w.info],
+            reset_by_worker: vec![false; envs],
+            worker: w,
+            stepped: Stepped::default(),
             scale,
-            obs: vec![0.0; n * def.spec.obs_width()],
-            full: Vec::new(),
             sent: Vec::new(),
-            episodes: vec![EpisodeAcc::default(); n],
-            tracker: TpsTracker::new(100),
-            broken: None,
+            buf: Vec::new(),
         })
-    }
-
-    /// Writes the `[[obs]]` fields of one environment's full observation.
-    fn fields(slices: &[(usize, usize)], full: &[f32], out: &mut [f32]) {
-        let mut at = 0;
-        for &(a, b) in slices {
-            out[at..at + b - a].copy_from_slice(&full[a..b]);
-            at += b - a;
-        }
     }
 
     fn finite(what: &str, env: usize, v: &[f32]) -> Result<(), TaskError> {
@@ -199,146 +191,103 @@ impl GymTask {
     }
 }
 
-impl Task for GymTask {
-    fn spec(&self) -> &TaskSpec {
-        &self.spec
+/// The Python side's seed for an environment's reset: from its stream, below 2^62.
+fn seed_of(rng: &mut EnvRng) -> u64 {
+    rng.random::<u64>() % (1 << 62)
+}
+
+impl Backend for GymWorkers {
+    fn len(&self) -> usize {
+        self.worker.envs
     }
 
-    fn num_envs(&self) -> usize {
-        self.n
+    fn reset_all(&mut self, rngs: &mut [EnvRng]) -> Result<(), TaskError> {
+        let seeds: Vec<u64> = rngs.iter_mut().map(seed_of).collect();
+        self.worker.send_reset(&seeds).map_err(TaskError::Gym)?;
+        self.worker
+            .take_reset(&mut self.buf)
+            .map_err(TaskError::Gym)?;
+        self.current.copy_from_slice(&self.buf);
+        self.reset_by_worker.fill(false);
+        Ok(())
     }
 
-    fn reset(&mut self, seed: u64) {
-        let ow = self.spec.obs_width();
-        let mut env = 0;
-        let mut failed = None;
-        for w in &mut self.workers {
-            // Env `i` of the batch gets its own seed of the run's, whatever worker steps it.
-            let seeds: Vec<u64> = (env..env + w.envs)
-                .map(|i| seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (i as u64 + 1))
-                .map(|s| s % (1 << 62))
-                .collect();
-            env += w.envs;
-            if let Err(e) = w.send_reset(&seeds) {
-                failed = Some(e);
+    fn reset(&mut self, envs: &[usize], rngs: &mut [EnvRng]) -> Result<(), TaskError> {
+        let o = self.worker.obs;
+        let mut left = Vec::new();
+        for &e in envs {
+            if self.reset_by_worker[e] {
+                self.current[e * o..(e + 1) * o]
+                    .copy_from_slice(&self.stepped.next[e * o..(e + 1) * o]);
+                self.reset_by_worker[e] = false;
+            } else {
+                left.push((e, seed_of(&mut rngs[e])));
             }
         }
-        let mut env = 0;
-        for w in &mut self.workers {
-            if let Err(e) = w.take_reset(&mut self.full) {
-                failed.get_or_insert(e);
-                break;
+        if !left.is_empty() {
+            self.worker.send_reset_some(&left).map_err(TaskError::Gym)?;
+            self.worker
+                .take_reset_some(left.len(), &mut self.buf)
+                .map_err(TaskError::Gym)?;
+            for (k, (e, _)) in left.iter().enumerate() {
+                self.current[e * o..(e + 1) * o].copy_from_slice(&self.buf[k * o..(k + 1) * o]);
             }
-            for i in 0..w.envs {
-                let full = &self.full[i * w.obs..(i + 1) * w.obs];
-                let o = &mut self.obs[(env + i) * ow..(env + i + 1) * ow];
-                Self::fields(&self.slices, full, o);
-            }
-            env += w.envs;
-        }
-        self.episodes
-            .iter_mut()
-            .for_each(|e| *e = EpisodeAcc::default());
-        self.broken = failed;
-    }
-
-    fn observations(&self) -> &[f32] {
-        &self.obs
-    }
-
-    fn step(&mut self, actions: &[f32], out: &mut StepResult) -> Result<(), TaskError> {
-        let (ad, ow) = (self.spec.act_dim, self.spec.obs_width());
-        if let Some(msg) = &self.broken {
-            return Err(TaskError::Gym(format!(
-                "the task could not be reset: {msg}"
-            )));
-        }
-        if actions.len() != self.n * ad {
-            return Err(TaskError::ActionShape {
-                got: actions.len(),
-                expected: self.n * ad,
-            });
-        }
-        if let Some(k) = actions.iter().position(|a| !a.is_finite()) {
-            return Err(TaskError::NonFiniteAction {
-                env: k / ad,
-                index: k % ad,
-                value: actions[k],
-            });
-        }
-        let rw = self.spec.row_width();
-        let fw = self.spec.fields_width();
-        out.rows.resize(self.n * rw, 0.0);
-        out.dones.clear();
-        out.dones.resize(self.n, Done::No);
-        out.episodes.clear();
-        let mut env = 0;
-        for w in &mut self.workers {
-            self.sent.clear();
-            for a in &actions[env * ad..(env + w.envs) * ad] {
-                let k = self.sent.len() % ad;
-                let (s, o) = self.scale[k];
-                self.sent.push(o + s * a.clamp(-1.0, 1.0));
-            }
-            env += w.envs;
-            w.send_step(&self.sent).map_err(TaskError::Gym)?;
-        }
-        let mut env = 0;
-        for (w, s) in self.workers.iter_mut().zip(&mut self.stepped) {
-            w.take_step(s).map_err(TaskError::Gym)?;
-            for i in 0..w.envs {
-                let e = env + i;
-                let last = &s.last[i * w.obs..(i + 1) * w.obs];
-                let next = &s.next[i * w.obs..(i + 1) * w.obs];
-                let info = &s.info[i * w.info..(i + 1) * w.info];
-                Self::finite("observation", e, last)?;
-                Self::finite("observation after its reset", e, next)?;
-                Self::finite("info fields", e, info)?;
-                let row = &mut out.rows[e * rw..(e + 1) * rw];
-                Self::fields(&self.slices, last, &mut row[..ow]);
-                row[ow..fw].copy_from_slice(info);
-                for (r, a) in row[fw..].iter_mut().zip(&actions[e * ad..(e + 1) * ad]) {
-                    *r = a.clamp(-1.0, 1.0);
-                }
-                Self::fields(&self.slices, next, &mut self.obs[e * ow..(e + 1) * ow]);
-                self.episodes[e].push(f64::from(s.tps[i]));
-                let done = if s.terminated[i] != 0 {
-                    Done::Terminated
-                } else if s.truncated[i] != 0 {
-                    Done::Truncated
-                } else {
-                    Done::No
-                };
-                if done != Done::No {
-                    let tps = self.episodes[e].value(self.agg);
-                    out.episodes.push((e, tps));
-                    self.tracker.push(tps);
-                    self.episodes[e] = EpisodeAcc::default();
-                }
-                out.dones[e] = done;
-            }
-            env += w.envs;
         }
         Ok(())
     }
 
-    fn tps(&self) -> f64 {
-        self.tracker.mean().unwrap_or_else(|| {
-            let sum: f64 = self.episodes.iter().map(|e| e.value(self.agg)).sum();
-            sum / self.n as f64
-        })
-    }
-
-    fn stats(&self) -> TaskStats {
-        TaskStats {
-            episodes: self.tracker.total(),
-            blowups: 0,
-            running_average: None,
+    fn step(&mut self, actions: &[f32]) -> Result<(), TaskError> {
+        self.sent.clear();
+        for (i, a) in actions.iter().enumerate() {
+            let (s, o) = self.scale[i % self.act_dim];
+            self.sent.push(o + s * a);
         }
+        self.worker.send_step(&self.sent).map_err(TaskError::Gym)?;
+        self.worker
+            .take_step(&mut self.stepped)
+            .map_err(TaskError::Gym)?;
+        let (o, w) = (self.worker.obs, self.worker.info);
+        let s = &self.stepped;
+        for e in 0..self.len() {
+            Self::finite("observation", e, &s.last[e * o..(e + 1) * o])?;
+            Self::finite(
+                "observation after its reset",
+                e,
+                &s.next[e * o..(e + 1) * o],
+            )?;
+            Self::finite("info fields", e, &s.info[e * w..(e + 1) * w])?;
+            self.reset_by_worker[e] = s.terminated[e] != 0 || s.truncated[e] != 0;
+        }
+        self.current.copy_from_slice(&s.last);
+        self.info.copy_from_slice(&s.info);
+        Ok(())
     }
 
-    fn scene(&self, _env: usize) -> Scene {
-        Scene::default()
+    fn observe(&self, env: usize, out: &mut [f32]) {
+        let (o, w) = (self.worker.obs, self.worker.info);
+        let full = &self.current[env * o..(env + 1) * o];
+        let mut at = 0;
+        for &(a, b) in &self.slices {
+            out[at..at + b - a].copy_from_slice(&full[a..b]);
+            at += b - a;
+        }
+        out[at..at + w].copy_from_slice(&self.info[env * w..(env + 1) * w]);
+    }
+
+    fn terminated(&self, env: usize) -> bool {
+        self.stepped.terminated.get(env).is_some_and(|t| *t != 0)
+    }
+
+    fn truncated(&self, env: usize) -> bool {
+        self.stepped.truncated.get(env).is_some_and(|t| *t != 0)
+    }
+
+    fn perf(&self, env: usize) -> f64 {
+        f64::from(self.stepped.tps[env])
+    }
+
+    fn healthy(&self, _env: usize) -> bool {
+        true
     }
 }
 

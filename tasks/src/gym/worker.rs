@@ -1,5 +1,5 @@
-//! One Python process stepping a share of a Gymnasium task's environments: the package's
-//! `sdkre/worker.py`, run with `python -c`, spoken to over its stdin and stdout (the protocol is
+//! One Python process stepping a share of a Gymnasium task's environments: `worker.py` beside
+//! this file, run with `python -c`, spoken to over its stdin and stdout (the protocol is
 //! described in that file). Its stderr is kept (the last lines) for the messages of its failures.
 
 use std::collections::VecDeque;
@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use serde::Deserialize;
 
 /// The Python side, compiled into the binary so any interpreter with gymnasium can run it.
-pub const SCRIPT: &str = include_str!("../../../host/python/python/sdkre/worker.py");
+pub const SCRIPT: &str = include_str!("worker.py");
 
 /// Lines of stderr kept for error messages.
 const TAIL: usize = 25;
@@ -22,10 +22,10 @@ pub struct Hello {
     pub obs_shape: Vec<usize>,
     /// The action space's shape.
     pub act_shape: Vec<usize>,
-    /// The action space's bounds, flattened.
-    pub act_low: Vec<f64>,
+    /// The action space's bounds, flattened (`None`: an infinite bound).
+    pub act_low: Vec<Option<f64>>,
     /// Upper bounds.
-    pub act_high: Vec<f64>,
+    pub act_high: Vec<Option<f64>>,
     /// `env.unwrapped.dt`, when it has one.
     pub dt: Option<f64>,
     /// `env.spec.max_episode_steps`, when it has one.
@@ -196,6 +196,24 @@ impl Worker {
             buf.extend_from_slice(&s.to_le_bytes());
         }
         self.send(&buf, "resetting")
+    }
+
+    /// Sends a reset of some environments, each with its seed.
+    pub fn send_reset_some(&mut self, envs: &[(usize, u64)]) -> Result<(), String> {
+        let mut buf = Vec::with_capacity(5 + 12 * envs.len());
+        buf.push(b'E');
+        buf.extend_from_slice(&(envs.len() as u32).to_le_bytes());
+        for (e, s) in envs {
+            buf.extend_from_slice(&(*e as u32).to_le_bytes());
+            buf.extend_from_slice(&s.to_le_bytes());
+        }
+        self.send(&buf, "resetting")
+    }
+
+    /// The first observations of the `count` environments a partial reset named, in its order.
+    pub fn take_reset_some(&mut self, count: usize, obs: &mut Vec<f32>) -> Result<(), String> {
+        self.status("resetting")?;
+        self.floats(count * self.obs, obs, "resetting")
     }
 
     /// Sends one step's actions (already scaled to the bounds).

@@ -2,11 +2,12 @@
 //!
 //! - A `<motor>` action is a torque: `[-1, 1]` onto the control range, times the gear, applied
 //!   as equal and opposite torques on the joint's two links every physics step.
-//! - A `<position>` action sets the target of the joint's drive, a rapier joint motor with the
-//!   actuator's `kp` and `kv`, force-based and limited to its `forcerange`: rapier solves it as
-//!   an implicit spring-damper, `kp·(target − q) − kv·q̇` at the end of each solver step, where
-//!   MuJoCo integrates `kp` explicitly; at the step sizes robots use the two agree closely
-//!   (BENCHMARKS.md, "A position-driven hinge beside MuJoCo's"). In `position` mode the target is
+//! - A `<position>` action sets the target of the joint's drive with the actuator's `kp` and
+//!   `kv`, limited to its `forcerange`: with `drives = "implicit"` the physics engine solves it
+//!   with its constraints, `kp·(target − q) − kv·q̇` (rapier: a force-based joint motor at the
+//!   end of each solver step, where MuJoCo integrates `kp` explicitly; at the step sizes robots
+//!   use the two agree closely: BENCHMARKS.md, "A position-driven hinge beside MuJoCo's"); with
+//!   `explicit`, the drive's torque from the state at the start of each physics step. In `position` mode the target is
 //!   the action mapped onto the joint's range (IsaacGymEnvs' `lower + (a + 1)/2·(upper −
 //!   lower)`); in `relative` mode it moves by `relative_speed · control_dt · a`; either way it
 //!   is smoothed by `moving_average` and clamped to the range.
@@ -18,12 +19,8 @@
 //!   physics step the follower lags the leader's motion by that step (the error is measured in
 //!   the tests).
 
-use rapier3d::prelude::*;
-
-use super::build::BuiltJoint;
 use super::file::ActionMode;
-use super::observe::joint_state;
-use crate::world::World;
+use super::physics::Physics;
 
 /// What one action drives.
 #[derive(Clone, Debug)]
@@ -64,6 +61,8 @@ pub enum ActionKind {
 pub struct ActionDef {
     /// The joint's name.
     pub joint: String,
+    /// Its hinge index (set when the layout is known).
+    pub hinge: usize,
     /// What it drives.
     pub kind: ActionKind,
 }
@@ -112,12 +111,16 @@ pub struct Coupling {
     /// The tendon's name.
     #[cfg_attr(not(test), allow(dead_code))]
     pub name: String,
-    /// The joint that moves freely.
-    pub leader: BuiltJoint,
+    /// The hinge that moves freely.
+    pub leader: usize,
     /// Its coefficient.
     pub c_leader: f32,
-    /// The joint whose limits follow.
-    pub follower: BuiltJoint,
+    /// The hinge whose limits follow.
+    pub follower: usize,
+    /// Its name.
+    pub follower_name: String,
+    /// Its own range.
+    pub follower_range: Option<[f32; 2]>,
     /// Its coefficient.
     pub c_follower: f32,
     /// The tendon's range.
@@ -139,22 +142,24 @@ impl Coupling {
     }
 }
 
-/// Moves every follower's limits to where its tendons allow, given where its leaders will be at
-/// the end of the physics step of length `dt` (their angles now plus their velocities times
-/// `dt`). Several tendons on one follower intersect; the joint's own range bounds them all.
-pub fn apply_couplings(world: &mut World, couplings: &[Coupling], dt: f32) {
+/// Moves every follower's limits in environment `env` to where its tendons allow, given where
+/// its leaders will be at the end of the physics step of length `dt` (their angles now plus
+/// their velocities times `dt`). Several tendons on one follower intersect; the joint's own
+/// range bounds them all.
+pub fn apply_couplings<P: Physics>(phys: &mut P, env: usize, couplings: &[Coupling], dt: f32) {
     let mut i = 0;
     while i < couplings.len() {
-        let f = &couplings[i].follower;
-        let [mut lo, mut hi] = f.range.unwrap_or([f32::NEG_INFINITY, f32::INFINITY]);
+        let f = &couplings[i];
+        let [mut lo, mut hi] = f
+            .follower_range
+            .unwrap_or([f32::NEG_INFINITY, f32::INFINITY]);
         let mut j = i;
-        while j < couplings.len() && couplings[j].follower.name == f.name {
+        while j < couplings.len() && couplings[j].follower == f.follower {
             let c = &couplings[j];
-            if let Some((q, v)) = joint_state(world, &c.leader) {
-                let [a, b] = c.interval(q + v * dt);
-                lo = lo.max(a);
-                hi = hi.min(b);
-            }
+            let (q, v) = phys.joint(env, c.leader);
+            let [a, b] = c.interval(q + v * dt);
+            lo = lo.max(a);
+            hi = hi.min(b);
             j += 1;
         }
         if lo > hi {
@@ -163,45 +168,8 @@ pub fn apply_couplings(world: &mut World, couplings: &[Coupling], dt: f32) {
             lo = m;
             hi = m;
         }
-        if let Some((mb, link)) = world.sets.multibody_joints.get_mut(f.handle)
-            && let Some(l) = mb.link_mut(link)
-        {
-            l.joint.data.set_limits(JointAxis::AngX, [lo, hi]);
-        }
+        phys.set_limits(env, f.follower, lo, hi);
         i = j;
-    }
-}
-
-/// Sets a position drive's target on its joint.
-pub fn set_position_target(
-    world: &mut World,
-    j: &BuiltJoint,
-    target: f32,
-    kp: f32,
-    kv: f32,
-    max_force: f32,
-) {
-    if let Some((mb, link)) = world.sets.multibody_joints.get_mut(j.handle)
-        && let Some(l) = mb.link_mut(link)
-    {
-        l.joint
-            .data
-            .set_motor_model(JointAxis::AngX, MotorModel::ForceBased)
-            .set_motor_position(JointAxis::AngX, target, kp, kv)
-            .set_motor_max_force(JointAxis::AngX, max_force);
-    }
-}
-
-/// Sets a velocity drive's target speed on its joint.
-pub fn set_velocity_target(world: &mut World, j: &BuiltJoint, speed: f32, kv: f32, max_force: f32) {
-    if let Some((mb, link)) = world.sets.multibody_joints.get_mut(j.handle)
-        && let Some(l) = mb.link_mut(link)
-    {
-        l.joint
-            .data
-            .set_motor_model(JointAxis::AngX, MotorModel::ForceBased)
-            .set_motor_velocity(JointAxis::AngX, speed, kv)
-            .set_motor_max_force(JointAxis::AngX, max_force);
     }
 }
 

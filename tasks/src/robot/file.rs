@@ -1,5 +1,5 @@
-//! The task file: a TOML document beside an MJCF model that makes a robot a task. It names the
-//! model, the control period, the observation fields (each read from a named body, site, joint,
+//! A robot task file's own part (beside the shared header of [`crate::file`]): a TOML document
+//! beside an MJCF model that makes a robot a task. It names the model, the observation fields (each read from a named body, site, joint,
 //! contact, object or the goal, with its unit, scale and the line the language model sees), the
 //! actions and how they drive their joints, the reset noise, the objects the robot acts on, the
 //! goal and what counts as reaching it, the termination, the episode length and the TPS. Unknown
@@ -8,21 +8,15 @@
 
 use serde::Deserialize;
 
-/// A task file as written.
+/// A robot task file's part, as written.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskFile {
-    /// Task identifier (letters, digits and `-`).
-    pub name: String,
-    /// One or two sentences for the language model: what the robot must do.
-    pub description: String,
     /// The MJCF model, relative to this file.
     pub model: String,
     /// The body whose pose is the robot's (default: the first body with a free joint, else the
     /// first body under `<worldbody>` with joints below it: a fixed base).
     pub root: Option<String>,
-    /// Seconds per control step.
-    pub control_dt: f32,
     /// Physics steps per control step.
     #[serde(default = "one")]
     pub substeps: u32,
@@ -30,8 +24,6 @@ pub struct TaskFile {
     /// of the solver; each recomputes the robot's mass matrix (the main cost of a step).
     #[serde(default = "four")]
     pub solver_iterations: usize,
-    /// Steps after which an episode is truncated.
-    pub max_episode_steps: u32,
     /// Whether the robot's parts collide with each other (parents and children never do).
     #[serde(default)]
     pub self_collisions: bool,
@@ -83,14 +75,9 @@ pub struct TaskFile {
     pub extra: Vec<ObsField>,
     /// How the Task Performance Score is computed.
     pub tps: Tps,
-    /// Training settings for this task: a partial `sdkre train` config (`envs`, `steps`,
-    /// `[train.ppo]`, ...) applied before the user's own.
-    #[serde(default)]
-    pub train: Option<toml::Table>,
-    /// The offline proposer's unit library for this task: names and Rust expressions over
-    /// `o: &Obs`.
-    #[serde(default)]
-    pub offline: Vec<OfflineUnit>,
+    /// Seconds per control step: the header's `control_dt` (filled by the loader).
+    #[serde(skip)]
+    pub control_dt: f32,
 }
 
 fn one() -> u32 {
@@ -476,14 +463,4 @@ pub enum TpsKind {
 
 fn ten() -> u32 {
     10
-}
-
-/// One unit of the offline proposer's library.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OfflineUnit {
-    /// Unit name.
-    pub name: String,
-    /// A Rust expression over `o: &Obs`.
-    pub body: String,
 }

@@ -8,12 +8,11 @@
 use std::f32::consts::PI;
 
 use rand::Rng;
-use rapier3d::prelude::*;
 
-use super::build::BuiltObject;
 use super::file::Orientation;
-use crate::vec_env::EnvRng;
-use crate::world::World;
+use super::physics::Physics;
+use crate::backend::EnvRng;
+use crate::math::{Pose, Rotation, Vector};
 
 /// A random orientation of kind `o` (`None`: the identity).
 pub fn random_rotation(o: Orientation, rng: &mut EnvRng) -> Rotation {
@@ -48,32 +47,27 @@ pub fn rotation_distance(object: Rotation, goal: Rotation) -> f32 {
 /// An object as the task file resets it.
 #[derive(Clone, Debug)]
 pub struct ObjectDef {
-    /// Its name.
-    pub name: String,
     /// Each start coordinate gets U(−x, x), m.
     pub position_noise: f32,
     /// The start orientation at each reset.
     pub orientation: Orientation,
 }
 
-/// Puts `o` at its start pose with noise, at rest.
-pub fn reset_object(world: &mut World, built: &BuiltObject, def: &ObjectDef, rng: &mut EnvRng) {
+/// An object's start pose with its reset noise: `start` moved by U(−x, x) per coordinate, turned
+/// as the task file says.
+pub fn start_pose(start: &Pose, def: &ObjectDef, rng: &mut EnvRng) -> Pose {
     let n = def.position_noise;
-    let mut p = built.start.translation;
+    let mut p = start.translation;
     if n > 0.0 {
         for k in 0..3 {
             p[k] += rng.random_range(-n..n);
         }
     }
     let rot = match def.orientation {
-        Orientation::None => built.start.rotation,
+        Orientation::None => start.rotation,
         o => random_rotation(o, rng),
     };
-    if let Some(b) = world.sets.bodies.get_mut(built.body) {
-        b.set_position(Pose::from_parts(p, rot), true);
-        b.set_linvel(Vector::ZERO, true);
-        b.set_angvel(Vector::ZERO, true);
-    }
+    Pose::from_parts(p, rot)
 }
 
 /// Where goal positions come from.
@@ -120,16 +114,17 @@ impl GoalDef {
 pub enum Point {
     /// An object's origin, by index.
     Object(usize),
-    /// A point fixed on a rigid body (a site, or a body's origin): its local position.
-    OnBody(RigidBodyHandle, Vector),
+    /// A point fixed on a model body's rigid body (a site, or a body's origin): the body and
+    /// the point's position in its carrier's frame.
+    OnBody(usize, Vector),
 }
 
 impl Point {
-    /// Where it is now.
-    pub fn position(&self, world: &World, objects: &[BuiltObject]) -> Vector {
+    /// Where it is now in environment `env`.
+    pub fn position<P: Physics>(&self, phys: &P, env: usize) -> Vector {
         match self {
-            Point::Object(k) => world.sets.bodies[objects[*k].body].translation(),
-            Point::OnBody(h, local) => world.sets.bodies[*h].position().transform_point(*local),
+            Point::Object(k) => phys.object_pose(env, *k).translation,
+            Point::OnBody(b, local) => phys.body_pose(env, *b).transform_point(*local),
         }
     }
 }

@@ -2,64 +2,61 @@
 //! make a robot a task with the whole of sdkre behind it (the `Obs` view, the language-model
 //! context, the layout hash, training and the SD-KRE loop).
 //!
-//! - `load.rs` reads the task file and checks every name against the model (`resolve.rs`: the
-//!   root, the actions' drives, declared objects, the goal's points);
-//! - `build.rs` builds the model into one rapier world per environment: a free or fixed base,
-//!   the robot as one multibody, the objects it acts on; `collide.rs` is MuJoCo's rule for which
-//!   geoms touch;
+//! - `load/` reads the task file's robot part and checks every name against the model
+//!   (`resolve.rs`: the root, the actions' drives, declared objects, the goal's points);
+//! - `layout.rs` lays the model out as every physics engine sees it (carriers of welded bodies,
+//!   start poses, hinges, sites, objects);
+//! - `physics.rs` is the neutral state view and the commands the rules below use; the engines
+//!   behind it live in their backends ([`crate::rapier::robot`]);
 //! - `drive.rs` is how actions move joints (torques, position and velocity drives) and how fixed
 //!   tendons couple them;
 //! - `manip.rs` holds the objects, the goal and success;
 //! - `observe.rs` reads the observation fields;
-//! - `env.rs` is one environment: reset, step, termination and the TPS.
+//! - `env.rs` is a batch of environments: reset, step, termination and the TPS.
 //!
-//! The built-in `ant` and `humanoid` are such files (`tasks/models/`), compiled into the binary.
+//! The built-in robots are such files (`tasks/models/`), compiled into the binary.
 
-mod build;
-mod collide;
 mod drive;
 mod env;
 pub mod file;
+pub mod layout;
 pub(crate) mod load;
 mod manip;
 pub mod mjcf;
 mod observe;
-mod resolve;
+mod physics;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use std::sync::Arc;
 
-use build::Built;
 use drive::{ActionDef, Coupling};
-use file::TaskFile;
+use file::{TaskFile, TpsKind};
+use layout::Layout;
 use manip::{GoalDef, ObjectDef, SuccessDef};
 use observe::Reading;
 
+pub use crate::file::TaskFileError;
 pub use env::Robot;
-pub use load::parse_with;
+pub use physics::{Drive, Physics};
 
-/// A task file or its model that cannot be used: the file, the line and what is wrong. Nothing
-/// of it is built.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{file}:{line}: {message}")]
-pub struct TaskFileError {
-    /// The file (the task file, or its model).
-    pub file: String,
-    /// 1-based line (0 when the file could not be read).
-    pub line: u32,
-    /// What is wrong, naming the key or element.
-    pub message: String,
-}
+use crate::frame::Frame;
+use crate::rapier::robot::{RapierRobot, Template};
+use crate::spec::TaskSpec;
+use crate::tps::TpsAgg;
+use crate::{Task, TaskError};
 
 /// A loaded robot task: its file, its model, and everything resolved against the model.
 pub struct RobotDef {
-    /// The task file, as written.
+    /// The task file's shared header.
+    pub header: crate::file::Header,
+    /// The task file's robot part, as written.
     pub file: TaskFile,
     /// The model.
     pub model: mjcf::Model,
     /// The spec derived from them.
     pub spec: TaskSpec,
-    /// The root body's index in the model.
-    pub root: usize,
+    /// The model laid out for the physics.
+    pub layout: Layout,
     /// The actions, in order.
     actions: Vec<ActionDef>,
     /// The two-joint fixed tendons, grouped by follower.
@@ -74,39 +71,58 @@ pub struct RobotDef {
     success: Option<SuccessDef>,
     /// The point whose distance to the goal is tracked (the `distance` TPS).
     measured: Option<manip::Point>,
-    /// The template world every environment is made from.
-    template: Built,
+    /// The hinges in the order resets draw their angles (by name).
+    reset_order: Vec<usize>,
+    /// The rapier template every environment's world is made from.
+    rapier: Arc<Template>,
 }
 
-use crate::spec::TaskSpec;
+impl RobotDef {
+    /// How the task's per-step performance makes an episode's TPS.
+    pub fn tps_agg(&self) -> TpsAgg {
+        TpsAgg::Sum
+    }
+
+    /// Whether the TPS counts successes (the log then carries IsaacGymEnvs' running average of
+    /// consecutive successes).
+    pub fn counts_successes(&self) -> bool {
+        self.file.tps.kind == TpsKind::Successes
+    }
+
+    /// `n_envs` environments stepped on `threads` threads, on rapier.
+    pub fn frame(self: &Arc<Self>, n_envs: usize, threads: usize) -> Frame<Robot<RapierRobot>> {
+        let f = Frame::new(
+            self.spec.clone(),
+            self.tps_agg(),
+            n_envs,
+            threads,
+            |_, _, count| {
+                Ok::<_, TaskError>(Robot::new(self, RapierRobot::new(&self.rapier, count)))
+            },
+        )
+        .expect("building rapier worlds cannot fail");
+        if self.counts_successes() {
+            f.with_running_average()
+        } else {
+            f
+        }
+    }
+
+    /// `n_envs` environments as a task.
+    pub fn make(self: &Arc<Self>, n_envs: usize, threads: usize) -> Box<dyn Task> {
+        Box::new(self.frame(n_envs, threads))
+    }
+
+    /// The rapier template (for tests and inspection).
+    pub fn rapier(&self) -> &Template {
+        &self.rapier
+    }
+}
 
 /// Loads the task file at `path` and its model (its includes and meshes from the file system).
 pub fn load(path: &Path) -> Result<RobotDef, TaskFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| TaskFileError {
-        file: path.display().to_string(),
-        line: 0,
-        message: format!("cannot read the task file: {e}"),
-    })?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    parse_with(&text, path, &mjcf::disk, |model| {
-        let p = dir.join(model);
-        let xml = std::fs::read_to_string(&p).map_err(|e| TaskFileError {
-            file: p.display().to_string(),
-            line: 0,
-            message: format!("cannot read the model named by `model`: {e}"),
-        })?;
-        Ok((xml, p))
-    })
-}
-
-/// Parses a task file's text (`path` names it in errors); `model` reads the model it names, whose
-/// includes and meshes come from the file system.
-pub fn parse(
-    text: &str,
-    path: &Path,
-    model: impl FnOnce(&str) -> Result<(String, PathBuf), TaskFileError>,
-) -> Result<RobotDef, TaskFileError> {
-    parse_with(text, path, &mjcf::disk, model)
+    let text = crate::file::read(path)?;
+    load::parse_with(&text, path, &mjcf::disk)
 }
 
 #[cfg(test)]
@@ -117,3 +133,5 @@ mod tests_hands;
 mod tests_manip;
 #[cfg(test)]
 mod tests_objects;
+#[cfg(test)]
+mod tests_one;

@@ -1,55 +1,49 @@
-//! Observation fields of a robot task: each resolved once against the model (its body, site,
-//! joints, contact bodies, object or the goal found by name) and read every step from the world.
+//! Observation fields of a robot task, read every step from the physics' neutral state view
+//! (each was resolved once against the model by the loader: its body, site, joints, contact
+//! bodies, object or the goal).
 
-use rapier3d::math::{Rotation, Vector};
-
-use super::build::{Built, BuiltJoint};
-use super::file::{ObsField, Source, Wrap};
+use super::file::{Source, Wrap};
+use super::layout::Layout;
 use super::manip::{rotation_difference, rotation_distance};
-use super::mjcf::Model;
-use crate::world::World;
+use super::physics::Physics;
+use crate::math::{Rotation, Vector, euler_zyx};
 
 /// A point a field reads: a body's origin or a site.
 #[derive(Clone, Debug)]
-enum At {
+pub(super) enum At {
     Body(usize),
     Site(String),
     Object(usize),
 }
 
-/// Names the fields may refer to besides the model's.
-pub struct Names<'a> {
-    /// The objects, in order.
-    pub objects: &'a [String],
-    /// Whether the task has a goal.
-    pub goal: bool,
-}
-
 /// A field resolved against the model.
 #[derive(Clone, Debug)]
 pub struct Reading {
-    source: Source,
+    pub(super) source: Source,
     /// Body index (body sources).
-    body: usize,
+    pub(super) body: usize,
     /// Joint names (joint sources).
-    joints: Vec<String>,
+    pub(super) joints: Vec<String>,
+    /// Their hinge indices, and each one's range.
+    pub(super) hinges: Vec<(usize, Option<[f32; 2]>)>,
     /// Body indices (contact sources).
-    bodies: Vec<usize>,
+    pub(super) bodies: Vec<usize>,
     /// The point it reads (point sources), and the one subtracted (`relative_position`).
-    at: Option<At>,
-    to: Option<At>,
+    pub(super) at: Option<At>,
+    pub(super) to: Option<At>,
     /// The object it reads (object sources), by index.
-    object: usize,
-    scale: f32,
-    wrap: Wrap,
+    pub(super) object: usize,
+    pub(super) scale: f32,
+    pub(super) wrap: Wrap,
     /// Values per step.
-    width: usize,
+    pub(super) width: usize,
 }
 
 /// What a reading reads from.
-pub struct Context<'a> {
-    pub world: &'a World,
-    pub built: &'a Built,
+pub struct Context<'a, P> {
+    pub phys: &'a P,
+    pub env: usize,
+    pub layout: &'a Layout,
     pub target: Vector,
     pub last_action: &'a [f32],
     pub torques: &'a [f32],
@@ -59,262 +53,6 @@ pub struct Context<'a> {
     pub goal: (Vector, Rotation),
     /// Speed towards the target over the last step, m/s.
     pub progress: f32,
-    /// Length of one physics step (contact impulses are per physics step).
-    pub substep_dt: f32,
-}
-
-/// A site, body or object named by a field, as a point.
-fn point(
-    f: &ObsField,
-    model: &Model,
-    names: &Names<'_>,
-    body: Option<&String>,
-    site: Option<&String>,
-    object: Option<&String>,
-) -> Result<Option<At>, (String, String)> {
-    if let Some(s) = site {
-        return model
-            .site(s)
-            .map(|_| Some(At::Site(s.clone())))
-            .ok_or_else(|| {
-                (
-                    s.clone(),
-                    format!("field `{}`: the model has no site `{s}`", f.name),
-                )
-            });
-    }
-    if let Some(o) = object {
-        return names
-            .objects
-            .iter()
-            .position(|n| n == o)
-            .map(|k| Some(At::Object(k)))
-            .ok_or_else(|| {
-                (
-                    o.clone(),
-                    format!("field `{}`: the task has no object `{o}`", f.name),
-                )
-            });
-    }
-    if let Some(b) = body {
-        return model.body(b).map(|i| Some(At::Body(i))).ok_or_else(|| {
-            (
-                b.clone(),
-                format!("field `{}`: the model has no body `{b}`", f.name),
-            )
-        });
-    }
-    Ok(None)
-}
-
-/// Resolves `f` against `model` and the task's objects and goal; an error is (the value to
-/// point at, the message).
-pub fn resolve(
-    f: &ObsField,
-    model: &Model,
-    root: usize,
-    action_joints: &[String],
-    names: &Names<'_>,
-) -> Result<Reading, (String, String)> {
-    let body = match &f.body {
-        Some(b) => model.body(b).ok_or_else(|| {
-            (
-                b.clone(),
-                format!("field `{}`: the model has no body `{b}`", f.name),
-            )
-        })?,
-        None => root,
-    };
-    let joints: Vec<String> = if f.joints.is_empty() {
-        action_joints.to_vec()
-    } else {
-        f.joints.clone()
-    };
-    let uses_joints = matches!(
-        f.source,
-        Source::JointPos | Source::JointPosUnit | Source::JointVel
-    );
-    if uses_joints {
-        for j in &joints {
-            match model.joint(j) {
-                Some((b, k)) if model.bodies[b].joints[k].kind == super::mjcf::JointKind::Hinge => {
-                    if f.source == Source::JointPosUnit && model.bodies[b].joints[k].range.is_none()
-                    {
-                        return Err((
-                            j.clone(),
-                            format!(
-                                "field `{}`: joint `{j}` has no range to map onto [-1, 1]",
-                                f.name
-                            ),
-                        ));
-                    }
-                }
-                Some(_) => {
-                    return Err((
-                        j.clone(),
-                        format!("field `{}`: `{j}` is not a hinge", f.name),
-                    ));
-                }
-                None => {
-                    return Err((
-                        j.clone(),
-                        format!("field `{}`: the model has no joint `{j}`", f.name),
-                    ));
-                }
-            }
-        }
-    }
-    let mut bodies = Vec::new();
-    if f.source == Source::ContactWrench {
-        if f.bodies.is_empty() {
-            return Err((
-                f.name.clone(),
-                format!("field `{}`: contact_wrench needs `bodies`", f.name),
-            ));
-        }
-        for b in &f.bodies {
-            bodies.push(model.body(b).ok_or_else(|| {
-                (
-                    b.clone(),
-                    format!("field `{}`: the model has no body `{b}`", f.name),
-                )
-            })?);
-        }
-    }
-    let needs_object = matches!(
-        f.source,
-        Source::ObjectPosition
-            | Source::ObjectRotation
-            | Source::ObjectLinVel
-            | Source::ObjectAngVel
-            | Source::RotationDifference
-            | Source::RotationDistance
-    );
-    let mut object = 0;
-    if needs_object {
-        if names.objects.is_empty() {
-            return Err((
-                f.name.clone(),
-                format!("field `{}`: the task has no [[object]] to read", f.name),
-            ));
-        }
-        if let Some(o) = &f.object {
-            object = names.objects.iter().position(|n| n == o).ok_or_else(|| {
-                (
-                    o.clone(),
-                    format!("field `{}`: the task has no object `{o}`", f.name),
-                )
-            })?;
-        }
-    }
-    let needs_goal = matches!(
-        f.source,
-        Source::GoalPosition
-            | Source::GoalRotation
-            | Source::ToGoal
-            | Source::RotationDifference
-            | Source::RotationDistance
-    );
-    if needs_goal && !names.goal {
-        return Err((
-            f.name.clone(),
-            format!("field `{}`: the task has no [goal] to read", f.name),
-        ));
-    }
-    let (mut at, mut to) = (None, None);
-    match f.source {
-        Source::SitePosition => {
-            at = point(f, model, names, None, f.site.as_ref(), None)?;
-            if at.is_none() {
-                return Err((
-                    f.name.clone(),
-                    format!("field `{}`: site_position needs a `site`", f.name),
-                ));
-            }
-        }
-        Source::RelativePosition => {
-            at = point(f, model, names, f.body.as_ref(), f.site.as_ref(), None)?
-                .or(Some(At::Body(body)));
-            to = point(f, model, names, f.to.as_ref(), f.to_site.as_ref(), None)?;
-            if to.is_none() {
-                return Err((
-                    f.name.clone(),
-                    format!(
-                        "field `{}`: relative_position needs `to` (a body) or `to_site`",
-                        f.name
-                    ),
-                ));
-            }
-        }
-        Source::ToGoal => {
-            at = point(
-                f,
-                model,
-                names,
-                f.body.as_ref(),
-                f.site.as_ref(),
-                f.object.as_ref(),
-            )?
-            .or(Some(if names.objects.is_empty() {
-                At::Body(body)
-            } else {
-                At::Object(0)
-            }));
-        }
-        _ => {}
-    }
-    if !(f.scale.is_finite() && f.scale != 0.0) {
-        return Err((
-            f.name.clone(),
-            format!(
-                "field `{}`: scale {} must be a non-zero number",
-                f.name, f.scale
-            ),
-        ));
-    }
-    let width = match f.source {
-        Source::Height
-        | Source::Yaw
-        | Source::Roll
-        | Source::Pitch
-        | Source::UpProj
-        | Source::HeadingProj
-        | Source::AngleToTarget
-        | Source::Progress
-        | Source::RotationDistance => 1,
-        Source::Position
-        | Source::LinVel
-        | Source::LinVelLocal
-        | Source::AngVel
-        | Source::AngVelLocal
-        | Source::ToTarget
-        | Source::SitePosition
-        | Source::RelativePosition
-        | Source::ObjectPosition
-        | Source::ObjectLinVel
-        | Source::ObjectAngVel
-        | Source::GoalPosition
-        | Source::ToGoal => 3,
-        Source::Rotation
-        | Source::ObjectRotation
-        | Source::GoalRotation
-        | Source::RotationDifference => 4,
-        Source::JointPos | Source::JointPosUnit | Source::JointVel => joints.len(),
-        Source::JointTorque | Source::LastAction | Source::JointTarget => action_joints.len(),
-        Source::ContactWrench => 6 * bodies.len(),
-    };
-    Ok(Reading {
-        source: f.source,
-        body,
-        joints,
-        bodies,
-        at,
-        to,
-        object,
-        scale: f.scale,
-        wrap: f.wrap,
-        width,
-    })
 }
 
 fn wrap(a: f32, w: Wrap) -> f32 {
@@ -328,39 +66,22 @@ fn wrap(a: f32, w: Wrap) -> f32 {
     }
 }
 
-/// Yaw, pitch and roll of a rotation (z, then y, then x, about the moving axes).
 fn euler(q: Rotation) -> (f32, f32, f32) {
-    let (yaw, pitch, roll) = q.to_euler(glam_euler_zyx());
-    (yaw, pitch, roll)
-}
-
-fn glam_euler_zyx() -> rapier3d::math::glamx::glam::EulerRot {
-    rapier3d::math::glamx::glam::EulerRot::ZYX
-}
-
-/// A hinge's angle and angular velocity.
-pub fn joint_state(world: &World, j: &BuiltJoint) -> Option<(f32, f32)> {
-    let (mb, link) = world.sets.multibody_joints.get(j.handle)?;
-    let l = mb.link(link)?;
-    let angle = l.joint().coords()[3];
-    let vel = mb.joint_velocity(l)[0];
-    Some((angle, vel))
+    euler_zyx(q)
 }
 
 /// Where a point is now.
-fn position_of(c: &Context<'_>, at: &At) -> Vector {
+fn position_of<P: Physics>(c: &Context<'_, P>, at: &At) -> Vector {
     match at {
-        At::Body(i) => {
-            let h = c.built.body_handle[*i];
-            c.world.sets.bodies[h]
-                .position()
-                .transform_point(c.built.body_frame[*i].translation)
-        }
+        At::Body(i) => c
+            .phys
+            .body_pose(c.env, *i)
+            .transform_point(c.layout.body_frame[*i].translation),
         At::Site(name) => {
-            let (h, local) = c.built.sites[name];
-            c.world.sets.bodies[h].position().transform_point(local)
+            let (b, local) = c.layout.sites[name];
+            c.phys.body_pose(c.env, b).transform_point(local)
         }
-        At::Object(k) => c.world.sets.bodies[c.built.objects[*k].body].translation(),
+        At::Object(k) => c.phys.object_pose(c.env, *k).translation,
     }
 }
 
@@ -374,12 +95,24 @@ impl Reading {
         self.width
     }
 
+    /// Its joints' hinge indices, once the layout is known.
+    pub fn bind(&mut self, layout: &Layout) {
+        self.hinges = self
+            .joints
+            .iter()
+            .map(|n| {
+                let j = layout.hinge(n).expect("checked at load");
+                (j, layout.hinges[j].range)
+            })
+            .collect();
+    }
+
     /// Writes the field's values into `out` (`width` of them).
-    pub fn read(&self, c: &Context<'_>, out: &mut [f32]) {
-        let h = c.built.body_handle[self.body];
-        let b = &c.world.sets.bodies[h];
-        let p = b.translation();
-        let q = *b.rotation();
+    pub fn read<P: Physics>(&self, c: &Context<'_, P>, out: &mut [f32]) {
+        let pose = c.phys.body_pose(c.env, self.body);
+        let (linvel, angvel) = c.phys.body_velocity(c.env, self.body);
+        let p = pose.translation;
+        let q = pose.rotation;
         let to_target = {
             let mut d = c.target - p;
             d.z = 0.0;
@@ -400,25 +133,25 @@ impl Reading {
                 }
             }
             Source::LinVel => {
-                let v = b.linvel();
+                let v = linvel;
                 for k in 0..3 {
                     put(k, v[k]);
                 }
             }
             Source::LinVelLocal => {
-                let v = q.inverse() * b.linvel();
+                let v = q.inverse() * linvel;
                 for k in 0..3 {
                     put(k, v[k]);
                 }
             }
             Source::AngVel => {
-                let v = b.angvel();
+                let v = angvel;
                 for k in 0..3 {
                     put(k, v[k]);
                 }
             }
             Source::AngVelLocal => {
-                let v = q.inverse() * b.angvel();
+                let v = q.inverse() * angvel;
                 for k in 0..3 {
                     put(k, v[k]);
                 }
@@ -444,14 +177,13 @@ impl Reading {
             }
             Source::Progress => put(0, c.progress),
             Source::JointPos | Source::JointPosUnit | Source::JointVel => {
-                for (k, name) in self.joints.iter().enumerate() {
-                    let j = &c.built.joints[name];
-                    let (angle, vel) = joint_state(c.world, j).unwrap_or((0.0, 0.0));
+                for (k, &(j, range)) in self.hinges.iter().enumerate() {
+                    let (angle, vel) = c.phys.joint(c.env, j);
                     let v = match self.source {
                         Source::JointPos => angle,
                         Source::JointVel => vel,
                         _ => {
-                            let [lo, hi] = j.range.expect("checked at load");
+                            let [lo, hi] = range.expect("checked at load");
                             (2.0 * angle - hi - lo) / (hi - lo)
                         }
                     };
@@ -485,22 +217,22 @@ impl Reading {
             | Source::ObjectRotation
             | Source::RotationDifference
             | Source::RotationDistance => {
-                let o = &c.world.sets.bodies[c.built.objects[self.object].body];
+                let o = c.phys.object_pose(c.env, self.object);
+                let (o_lin, o_ang) = c.phys.object_velocity(c.env, self.object);
                 let v = match self.source {
-                    Source::ObjectPosition => o.translation(),
-                    Source::ObjectLinVel => o.linvel(),
-                    Source::ObjectAngVel => o.angvel(),
+                    Source::ObjectPosition => o.translation,
+                    Source::ObjectLinVel => o_lin,
+                    Source::ObjectAngVel => o_ang,
                     Source::ObjectRotation => {
-                        out[..4].copy_from_slice(&quat(*o.rotation()));
+                        out[..4].copy_from_slice(&quat(o.rotation));
                         return;
                     }
                     Source::RotationDifference => {
-                        out[..4]
-                            .copy_from_slice(&quat(rotation_difference(*o.rotation(), c.goal.1)));
+                        out[..4].copy_from_slice(&quat(rotation_difference(o.rotation, c.goal.1)));
                         return;
                     }
                     _ => {
-                        out[0] = rotation_distance(*o.rotation(), c.goal.1) * self.scale;
+                        out[0] = rotation_distance(o.rotation, c.goal.1) * self.scale;
                         return;
                     }
                 };
@@ -532,39 +264,9 @@ impl Reading {
     }
 }
 
-/// The contact force and torque (about the body's origin) on a model body, in its frame: the
-/// normal impulses of its colliders' contacts in the last physics step, over that step's length.
-fn contact_wrench(c: &Context<'_>, body: usize) -> (Vector, Vector) {
-    let h = c.built.body_handle[body];
-    let rb = &c.world.sets.bodies[h];
-    let origin = rb.translation();
-    let rot = *rb.rotation();
-    let (mut force, mut torque) = (Vector::ZERO, Vector::ZERO);
-    let colliders = &c.world.sets.colliders;
-    for &ch in &c.built.colliders[body] {
-        for pair in c.world.sets.narrow_phase.contact_pairs_with(ch) {
-            let ours_first = pair.collider1 == ch;
-            let (Some(c1), Some(c2)) =
-                (colliders.get(pair.collider1), colliders.get(pair.collider2))
-            else {
-                continue;
-            };
-            for m in pair.manifolds() {
-                let normal = m.data.normal;
-                for pt in &m.points {
-                    // The normal points from the first collider to the second; the contact pushes
-                    // the first against it.
-                    let f = normal * (pt.data.impulse / c.substep_dt);
-                    let (f, at) = if ours_first {
-                        (-f, c1.position().transform_point(pt.local_p1))
-                    } else {
-                        (f, c2.position().transform_point(pt.local_p2))
-                    };
-                    force += f;
-                    torque += (at - origin).cross(f);
-                }
-            }
-        }
-    }
+/// The contact force and torque (about the body's origin) on a model body, in its frame.
+fn contact_wrench<P: Physics>(c: &Context<'_, P>, body: usize) -> (Vector, Vector) {
+    let rot = c.phys.body_pose(c.env, body).rotation;
+    let (force, torque) = c.phys.contact_wrench(c.env, body);
     (rot.inverse() * force, rot.inverse() * torque)
 }

@@ -8,13 +8,14 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
-use super::{Robot, RobotDef, TaskFileError};
-use crate::vec_env::{Env, EnvRng};
+use super::tests_one::One;
+use super::{RobotDef, TaskFileError};
+use crate::backend::EnvRng;
 use crate::{Done, StepResult, Task};
 
 fn def_of(name: &str) -> Arc<RobotDef> {
     match crate::resolve(name).unwrap().maker {
-        crate::Maker::Robot(d) => d,
+        crate::registry::Maker::Robot(d) => d,
         _ => panic!("{name} is not a robot task"),
     }
 }
@@ -71,7 +72,7 @@ fn ant_and_humanoid_have_the_papers_sizes() {
 fn check_fields(name: &str, steps: usize) {
     let def = def_of(name);
     let spec = &def.spec;
-    let mut env: Robot = def.env();
+    let mut env = def.env();
     let mut rng = EnvRng::seed_from_u64(3);
     env.reset(&mut rng);
     let mut act = vec![0.0; spec.act_dim];
@@ -80,7 +81,8 @@ fn check_fields(name: &str, steps: usize) {
         env.step(&act);
     }
     let before = {
-        let p = env.world().sets.bodies[def.template.root].translation();
+        let p = env.world().sets.bodies[def.rapier().built().body_handle[def.layout.root]]
+            .translation();
         let t = Vector::from(def.file.target.position);
         ((t.x - p.x).powi(2) + (t.y - p.y).powi(2)).sqrt()
     };
@@ -89,7 +91,7 @@ fn check_fields(name: &str, steps: usize) {
     let mut row = vec![0.0; spec.fields_width()];
     env.observe(&mut row);
     let bodies = &env.world().sets.bodies;
-    let torso = &bodies[def.template.root];
+    let torso = &bodies[def.rapier().built().body_handle[def.layout.root]];
     let (p, q) = (torso.translation(), *torso.rotation());
     let (fwd, left, up) = (q * Vector::X, q * Vector::Y, q * Vector::Z);
     let target = Vector::from(def.file.target.position);
@@ -163,9 +165,9 @@ fn check_fields(name: &str, steps: usize) {
         else {
             panic!("{name}'s actions are torques");
         };
-        let j = &def.template.joints[&a.joint];
+        let j = &def.rapier().built().joints[&a.joint];
         let rest = {
-            let s = &def.template.sets.bodies;
+            let s = &def.rapier().built().sets.bodies;
             s[j.parent].rotation().inverse() * *s[j.child].rotation()
         };
         let now = bodies[j.parent].rotation().inverse() * *bodies[j.child].rotation();
@@ -213,7 +215,7 @@ fn foot_contacts_carry_the_ants_weight() {
         "left_back_foot",
         "right_back_foot",
     ];
-    let vertical = |env: &Robot, row: &[f32]| -> f32 {
+    let vertical = |env: &One, row: &[f32]| -> f32 {
         let w = field(spec, row, "foot_forces");
         feet.iter()
             .enumerate()
@@ -278,12 +280,12 @@ fn runs_repeat_per_seed_and_across_threads() {
 /// A task file of the test's own, beside the built-in ant model.
 fn ant_variant(edit: impl Fn(String) -> String) -> Result<RobotDef, TaskFileError> {
     let text = edit(include_str!("../../models/ant.toml").to_string());
-    super::parse(&text, Path::new("variant.toml"), |_| {
-        Ok((
-            include_str!("../../models/ant.xml").to_string(),
-            "ant.xml".into(),
-        ))
-    })
+    super::tests_one::parse_with_model(
+        &text,
+        Path::new("variant.toml"),
+        include_str!("../../models/ant.xml"),
+        &super::mjcf::disk,
+    )
 }
 
 #[test]
@@ -291,7 +293,7 @@ fn a_fall_below_the_termination_height_ends_the_episode_and_scores_its_progress(
     // Started below the termination height: the first step fails.
     let low = ant_variant(|t| t.replace("root_height = 0.44", "root_height = 0.2")).unwrap();
     let low = Arc::new(low);
-    let mut t = crate::VecTask::with(low.spec.clone(), low.tps_agg(), 2, 1, || low.env());
+    let mut t = low.frame(2, 1);
     t.reset(0);
     let mut out = StepResult::default();
     t.step(&[0.0; 16], &mut out).unwrap();
@@ -307,7 +309,7 @@ fn a_fall_below_the_termination_height_ends_the_episode_and_scores_its_progress(
     })
     .unwrap();
     let short = Arc::new(short);
-    let mut t = crate::VecTask::with(short.spec.clone(), short.tps_agg(), 1, 1, || short.env());
+    let mut t = short.frame(1, 1);
     t.reset(0);
     let mut rng = EnvRng::seed_from_u64(2);
     for s in 1..=20 {
@@ -375,10 +377,11 @@ fn bad_task_files_are_refused_with_the_line_and_the_name() {
     // A bad range in the model is the model's error, with its line.
     let bad =
         include_str!("../../models/ant.xml").replacen("range=\"30 100\"", "range=\"100 30\"", 1);
-    let e = super::parse(
+    let e = super::tests_one::parse_with_model(
         include_str!("../../models/ant.toml"),
         Path::new("ant.toml"),
-        |_| Ok((bad.clone(), "ant.xml".into())),
+        &bad,
+        &super::mjcf::disk,
     )
     .err()
     .unwrap();
@@ -410,15 +413,11 @@ fn a_body_faster_than_the_files_cap_is_a_blowup_not_an_episode() {
     );
     let with_cap = |cap: &str| {
         Arc::new(
-            super::parse(
+            super::tests_one::parse_with_model(
                 &include_str!("../../models/humanoid.toml").replace("max_body_speed = 200.0", cap),
                 Path::new("h.toml"),
-                |_| {
-                    Ok((
-                        include_str!("../../models/humanoid.xml").to_string(),
-                        "h.xml".into(),
-                    ))
-                },
+                include_str!("../../models/humanoid.xml"),
+                &super::mjcf::disk,
             )
             .unwrap(),
         )
@@ -426,7 +425,7 @@ fn a_body_faster_than_the_files_cap_is_a_blowup_not_an_episode() {
     let capped = with_cap("max_body_speed = 20.0");
     let uncapped = with_cap("");
     let run = |def: &Arc<RobotDef>| {
-        let mut t = crate::VecTask::with(def.spec.clone(), def.tps_agg(), 8, 1, || def.env());
+        let mut t = def.frame(8, 1);
         t.reset(3);
         let mut out = StepResult::default();
         let mut fastest = 0.0f32;

@@ -3,7 +3,7 @@
 
 use rand::{Rng, SeedableRng};
 
-use crate::vec_env::EnvRng;
+use crate::backend::EnvRng;
 use crate::{Done, StepResult};
 
 #[test]
@@ -13,16 +13,16 @@ fn shadow_hand_has_the_papers_sizes_and_isaacgymenvs_rules() {
     assert_eq!(d.spec.max_episode_steps, 600);
     assert!((d.spec.control_dt - 1.0 / 60.0).abs() < 1e-6);
     assert!(d.offline.len() >= 4);
-    let crate::Maker::Robot(def) = &d.maker else {
+    let crate::registry::Maker::Robot(def) = &d.maker else {
         panic!("a robot task");
     };
-    assert!(def.template.fixed_base);
+    assert!(def.layout.fixed_base);
     // 24 hinges, 20 of them driven; the four distal joints follow through tendons.
-    assert_eq!(def.template.joints.len(), 24);
+    assert_eq!(def.rapier().built().joints.len(), 24);
     let followers: std::collections::BTreeSet<&str> = def
         .couplings
         .iter()
-        .map(|c| c.follower.name.as_str())
+        .map(|c| c.follower_name.as_str())
         .collect();
     assert_eq!(
         followers.into_iter().collect::<Vec<_>>(),
@@ -37,12 +37,12 @@ fn allegro_hand_has_the_papers_sizes() {
     assert_eq!((d.spec.obs_width(), d.spec.act_dim), (88, 16));
     assert_eq!(d.spec.max_episode_steps, 600);
     assert!((d.spec.control_dt - 1.0 / 30.0).abs() < 1e-6);
-    let crate::Maker::Robot(def) = &d.maker else {
+    let crate::registry::Maker::Robot(def) = &d.maker else {
         panic!("a robot task");
     };
-    assert!(def.template.fixed_base && def.template.joints.len() == 16);
+    assert!(def.layout.fixed_base && def.rapier().built().joints.len() == 16);
     // IsaacGymEnvs' ranges.
-    let range = |j: &str| def.template.joints[j].range.unwrap();
+    let range = |j: &str| def.rapier().built().joints[j].range.unwrap();
     assert_eq!(range("ffj0"), [-0.558, 0.558]);
     assert_eq!(range("thj0"), [0.279, 1.571]);
     assert_eq!(range("thj3"), [-0.279, 1.763]);

@@ -8,8 +8,8 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
-use super::{RobotDef, TaskFileError, parse_with};
-use crate::vec_env::{Env, EnvRng};
+use super::{RobotDef, TaskFileError};
+use crate::backend::EnvRng;
 use crate::{StepResult, Task};
 
 /// Files the model may include or name, in memory.
@@ -35,10 +35,8 @@ pub(super) fn load(
             .map(|(n, b)| (Path::new("t").join(n), b.clone()))
             .collect(),
     );
-    parse_with(toml, Path::new("t/task.toml"), &|p| files.read(p), |m| {
-        Ok((xml.to_string(), Path::new("t").join(m)))
-    })
-    .map(Arc::new)
+    super::tests_one::parse_with_model(toml, Path::new("t/task.toml"), xml, &|p| files.read(p))
+        .map(Arc::new)
 }
 
 /// The example of `tasks/models/arm/arm.xml`.
@@ -54,14 +52,14 @@ pub(super) fn random_actions(rng: &mut EnvRng, n: usize) -> Vec<f32> {
 #[test]
 fn a_body_without_joints_under_the_world_is_a_fixed_base() {
     let def = load(REACH, ARM, &[]).unwrap();
-    assert!(def.template.fixed_base);
-    assert_eq!(def.model.bodies[def.root].name, "base");
+    assert!(def.layout.fixed_base);
+    assert_eq!(def.model.bodies[def.layout.root].name, "base");
     let mut env = def.env();
     let mut rng = EnvRng::seed_from_u64(1);
     env.reset(&mut rng);
     let base = env.body_handle("base").unwrap();
     let start = env.world().sets.bodies[base].translation();
-    let tip_start = super::observe::joint_state(env.world(), &def.template.joints["elbow"]);
+    let tip_start = env.joint_state("elbow");
     let mut moved = 0.0f32;
     for _ in 0..1000 {
         env.step(&random_actions(&mut rng, 2));
@@ -69,7 +67,7 @@ fn a_body_without_joints_under_the_world_is_a_fixed_base() {
     }
     assert!(moved < 1e-4, "the base moved {moved} m");
     // The arm itself did move.
-    let elbow = super::observe::joint_state(env.world(), &def.template.joints["elbow"]);
+    let elbow = env.joint_state("elbow");
     assert_ne!(elbow, tip_start);
 }
 
@@ -112,7 +110,7 @@ fn a_position_drive_settles_at_its_target_and_the_action_maps_onto_the_range() {
 #[test]
 fn the_goal_is_drawn_in_its_box_and_the_tps_is_the_late_mean_distance() {
     let def = load(REACH, ARM, &[]).unwrap();
-    let mut t = crate::VecTask::with(def.spec.clone(), def.tps_agg(), 4, 1, || def.env());
+    let mut t = def.frame(4, 1);
     t.reset(5);
     let mut out = StepResult::default();
     let mut ended = Vec::new();
@@ -234,7 +232,7 @@ doc = "the two angles"
 fn a_coupled_joint_pair_stays_within_its_tendons_range() {
     let def = load(FINGER, COUPLED, &[]).unwrap();
     assert_eq!(def.couplings.len(), 2);
-    assert_eq!(def.couplings[0].follower.name, "j0");
+    assert_eq!(def.couplings[0].follower_name, "j0");
     let mut env = def.env();
     let mut rng = EnvRng::seed_from_u64(4);
     env.reset(&mut rng);

@@ -6,7 +6,7 @@ use rapier3d::prelude::*;
 use super::tests_manip::{
     ARM, COUPLED, CUBE_ON_TABLE, FINGER, REACH, TABLE, box_stl, load, random_actions,
 };
-use crate::vec_env::{Env, EnvRng};
+use crate::backend::EnvRng;
 use crate::{StepResult, Task};
 use rand::SeedableRng;
 
@@ -31,7 +31,7 @@ fn an_object_reaching_the_goal_is_a_success_that_ends_the_episode_or_draws_a_new
     );
     assert!(!env.terminated() && env.perf() == 0.0);
     // Put the box on the goal by hand: the next step is a success and the episode ends.
-    let teleport = |env: &mut super::Robot, at: Vector| {
+    let teleport = |env: &mut super::tests_one::One, at: Vector| {
         let b = env.object_handle(0).unwrap();
         env.world_mut().sets.bodies[b].set_translation(at, true);
     };
@@ -68,8 +68,7 @@ fn an_object_reaching_the_goal_is_a_success_that_ends_the_episode_or_draws_a_new
 #[test]
 fn consecutive_successes_are_averaged_as_isaacgymenvs_does() {
     let def = load(PUSH, PUSH_ARM, &[]).unwrap();
-    let mut t = crate::VecTask::with(def.spec.clone(), def.tps_agg(), 2, 1, || def.env())
-        .with_running_average();
+    let mut t = def.frame(2, 1).with_running_average();
     t.reset(1);
     assert_eq!(t.stats().running_average, Some(0.0));
     let mut out = StepResult::default();
@@ -171,7 +170,7 @@ fn visual_geoms_are_not_built_and_contype_conaffinity_decide_contacts() {
     // The push arm's base is visual only: nothing of it is in the world.
     let def = load(PUSH, PUSH_ARM, &[]).unwrap();
     let base = def.model.body("base").unwrap();
-    assert!(def.template.colliders[base].is_empty());
+    assert!(def.rapier().built().colliders[base].is_empty());
     // A box dropped on the arm's upper link (contype 1, conaffinity 1) lands on it (where it
     // may later tip off the round capsule); with both of the link's bits zero it falls through
     // to the floor: 0.17 m of free fall take 0.19 s, so after 0.24 s it is down.
@@ -206,7 +205,7 @@ fn visual_geoms_are_not_built_and_contype_conaffinity_decide_contacts() {
 fn runs_of_manipulation_tasks_repeat_per_seed() {
     let def = load(PUSH, PUSH_ARM, &[]).unwrap();
     let run = || {
-        let mut t = crate::VecTask::with(def.spec.clone(), def.tps_agg(), 3, 1, || def.env());
+        let mut t = def.frame(3, 1);
         t.reset(11);
         let mut out = StepResult::default();
         let mut rng = EnvRng::seed_from_u64(8);

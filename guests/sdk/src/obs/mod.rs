@@ -1,7 +1,8 @@
 //! Typed observation views of the built-in tasks, for native builds of reward sources.
 //!
-//! Each file is generated from the task's observation spec (`sdkre task show TASK --view`); a test
-//! of the tasks crate fails when a file here no longer matches its task.
+//! Each file, and this list, is generated from the built-in tasks' specs by
+//! `SDKRE_BLESS=1 cargo test -p sdkre-tasks`; a test of the tasks crate fails when a file
+//! here no longer matches its task.
 
 // Generated files: formatted by their generator, not by rustfmt.
 #[rustfmt::skip]

@@ -1,6 +1,6 @@
 //! Geoms, joints and actuators: the elements that make the physics.
 
-use rapier3d::math::{Rotation, Vector};
+use crate::math::{Rotation, Vector};
 
 use super::*;
 

@@ -7,7 +7,7 @@
 
 use std::sync::Arc;
 
-use rapier3d::math::Vector;
+use crate::math::Vector;
 
 use super::*;
 

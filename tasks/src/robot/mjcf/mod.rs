@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use rapier3d::math::{Rotation, Vector};
+use crate::math::{Rotation, Vector};
 
 mod check;
 mod elements;

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use rapier3d::math::Vector;
+use crate::math::Vector;
 
 use super::*;
 

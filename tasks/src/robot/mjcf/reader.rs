@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use rapier3d::math::{Rotation, Vector};
+use crate::math::{Rotation, Vector};
 
 use super::*;
 

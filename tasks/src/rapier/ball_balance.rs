@@ -17,11 +17,12 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use super::scenes::{BuiltIn, SceneEnv};
+use super::world::{Sets, World};
+use crate::backend::EnvRng;
 use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{BuiltIn, Env, EnvRng};
-use crate::world::{Sets, World};
 
 /// Tray radius, m.
 pub const TRAY_RADIUS: f32 = 0.4;
@@ -168,7 +169,7 @@ impl BuiltIn for BallBalance {
     }
 }
 
-impl Env for BallBalance {
+impl SceneEnv for BallBalance {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         self.legs = [0.0; 3];
@@ -269,7 +270,7 @@ impl Env for BallBalance {
             floor: Some(0.0),
             ..Scene::default()
         };
-        s.add_colliders(&self.world);
+        super::draw::colliders(&mut s, &self.world);
         for i in 0..3 {
             let a = leg_angle(i);
             let (x, y) = (LEG_RADIUS * a.cos(), LEG_RADIUS * a.sin());

@@ -4,16 +4,15 @@
 use std::collections::HashSet;
 use std::path::Path;
 
-use rapier3d::math::{Pose, Rotation, Vector};
+use crate::math::{Pose, Rotation, Vector};
 
-use super::TaskFileError;
-use super::drive::{ActionDef, ActionKind};
-use super::file::{ActionMode, ObjectShape, TaskFile};
-use super::load::Lines;
-use super::mjcf::{self, Drive, Files, Geom, JointKind, Shape};
+use crate::file::{Lines, TaskFileError};
+use crate::robot::drive::{ActionDef, ActionKind};
+use crate::robot::file::{ActionMode, ObjectShape, TaskFile};
+use crate::robot::mjcf::{self, Drive, Files, Geom, JointKind, Shape};
 
 /// The point named by one of `object`, `body` or `site` (at most one), when one is.
-pub(super) fn point_at(
+pub(in crate::robot) fn point_at(
     what: &str,
     model: &mjcf::Model,
     objects: &[String],
@@ -46,14 +45,14 @@ pub(super) fn point_at(
 
 /// What must reach the goal, before the build gives it a rigid body.
 #[derive(Clone)]
-pub(super) enum SuccessAt {
+pub(in crate::robot) enum SuccessAt {
     Object(usize),
     Body(usize),
     Site(String),
 }
 
 /// A body's world pose at the model's zero configuration.
-pub(super) fn world_pose(model: &mjcf::Model, i: usize) -> Pose {
+pub(in crate::robot) fn world_pose(model: &mjcf::Model, i: usize) -> Pose {
     let b = &model.bodies[i];
     match b.parent {
         None => Pose::IDENTITY,
@@ -63,7 +62,7 @@ pub(super) fn world_pose(model: &mjcf::Model, i: usize) -> Pose {
 
 /// The robot's body: as named, or the first body with a free joint that is not an object, or
 /// the first body under `<worldbody>` (not an object) with joints in its subtree.
-pub(super) fn find_root(
+pub(in crate::robot) fn find_root(
     file: &TaskFile,
     model: &mjcf::Model,
     objects: &HashSet<usize>,
@@ -115,7 +114,7 @@ fn descends(model: &mjcf::Model, mut k: usize, i: usize) -> bool {
 }
 
 /// One action: the actuator it drives, resolved.
-pub(super) fn action(
+pub(in crate::robot) fn action(
     model: &mjcf::Model,
     m: &str,
     gear: Option<f32>,
@@ -218,13 +217,14 @@ pub(super) fn action(
     };
     Ok(ActionDef {
         joint: motor.joint.clone(),
+        hinge: usize::MAX,
         kind,
     })
 }
 
 /// The geom a declared object is made of.
-pub(super) fn declared_geom(
-    o: &super::file::Object,
+pub(in crate::robot) fn declared_geom(
+    o: &crate::robot::file::Object,
     shape: ObjectShape,
     dir: &Path,
     files: Files<'_>,

@@ -13,10 +13,12 @@ Protocol (little-endian):
   `max_episode_steps`, `info` (`[key, width]` pairs the reward reads), `tps_info` (a key, or null
   for the environment's reward) and `path` (directories to import from).
 - This side answers one JSON line: `{"ok": true, "obs_shape", "act_shape", "act_low",
-  "act_high", "dt", "max_episode_steps", "gymnasium"}` or `{"ok": false, "error": "..."}`.
+  "act_high", "dt", "max_episode_steps", "gymnasium"}` or `{"ok": false, "error": "..."}`; an
+  infinite bound is `null` (JSON has no infinities).
 - Then requests, each answered by a status byte (0, then the payload; 1, then a u32 length and
   a UTF-8 message):
   - `R` + envs u64 seeds: reset; answers envs x obs f32.
+  - `E` + a u32 count + count x (u32 env, u64 seed): reset those envs; answers count x obs f32.
   - `S` + envs x act f32 (already in the action space's bounds): step; answers the post-step
     observations (envs x obs f32), the `info` values (envs x sum of widths f32), the
     environment's rewards (envs f32), the TPS values (envs f32), terminated (envs u8),
@@ -83,12 +85,19 @@ def _hello(envs, gym, cfg):
         "ok": True,
         "obs_shape": list(env.observation_space.shape),
         "act_shape": list(env.action_space.shape),
-        "act_low": [float(x) for x in env.action_space.low.reshape(-1)],
-        "act_high": [float(x) for x in env.action_space.high.reshape(-1)],
+        "act_low": [_finite(x) for x in env.action_space.low.reshape(-1)],
+        "act_high": [_finite(x) for x in env.action_space.high.reshape(-1)],
         "dt": float(dt) if dt is not None else None,
         "max_episode_steps": getattr(spec, "max_episode_steps", None),
         "gymnasium": gym.__version__,
     }
+
+
+def _finite(x):
+    import math
+
+    x = float(x)
+    return x if math.isfinite(x) else None
 
 
 def _value(info, key, width, what):
@@ -138,6 +147,15 @@ def main():
                 for i, env in enumerate(envs):
                     o, _ = env.reset(seed=int(seeds[i]) % (2**63))
                     first[i] = np.asarray(o, np.float32).reshape(-1)
+                    steps[i] = 0
+                out.write(b"\x00" + first.tobytes())
+            elif op == b"E":
+                (count,) = struct.unpack("<I", _read_exact(inp, 4))
+                first = np.zeros((count, obs_dim), np.float32)
+                for k in range(count):
+                    i, seed = struct.unpack("<IQ", _read_exact(inp, 12))
+                    o, _ = envs[i].reset(seed=int(seed) % (2**63))
+                    first[k] = np.asarray(o, np.float32).reshape(-1)
                     steps[i] = 0
                 out.write(b"\x00" + first.tobytes())
             elif op == b"S":

@@ -17,11 +17,12 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use super::scenes::{BuiltIn, SceneEnv};
+use super::world::{Sets, World};
+use crate::backend::EnvRng;
 use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{BuiltIn, Env, EnvRng};
-use crate::world::{Sets, World};
 
 /// The target position, m.
 pub const TARGET: [f32; 3] = [0.0, 0.0, 1.0];
@@ -215,7 +216,7 @@ impl BuiltIn for Quadcopter {
     }
 }
 
-impl Env for Quadcopter {
+impl SceneEnv for Quadcopter {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         if let Some((mb, _)) = self.world.sets.multibody_joints.get_mut(self.joints[0]) {

@@ -13,11 +13,12 @@
 use rand::Rng;
 use rapier3d::prelude::*;
 
+use super::scenes::{BuiltIn, SceneEnv};
+use super::world::{Sets, World};
+use crate::backend::EnvRng;
 use crate::scene::{Scene, Solid, Tint};
 use crate::spec::{Field, TaskSpec};
 use crate::tps::TpsAgg;
-use crate::vec_env::{BuiltIn, Env, EnvRng};
-use crate::world::{Sets, World};
 
 /// Largest force on the cart, N.
 pub const MAX_FORCE: f32 = 10.0;
@@ -133,7 +134,7 @@ impl BuiltIn for CartPole {
     }
 }
 
-impl Env for CartPole {
+impl SceneEnv for CartPole {
     fn reset(&mut self, rng: &mut EnvRng) {
         self.world.restore();
         let s: [f32; 4] = std::array::from_fn(|_| rng.random_range(-0.05..0.05));
