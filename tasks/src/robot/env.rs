@@ -217,18 +217,7 @@ impl<P: Physics> Robot<P> {
     /// The torque action `k`'s drive applies now (its implicit force at the current state),
     /// for observations.
     fn drive_torque(&self, env: usize, k: usize) -> f32 {
-        let a = &self.def.actions[k];
-        let (q, v) = self.phys.joint(env, a.hinge);
-        let s = &self.envs[env];
-        match a.kind {
-            ActionKind::Torque { .. } => s.torques[k],
-            ActionKind::Position {
-                kp, kv, max_force, ..
-            } => (kp * (s.targets[k] - q) - kv * v).clamp(-max_force, max_force),
-            ActionKind::Velocity { kv, max_force, .. } => {
-                (kv * (s.targets[k] - v)).clamp(-max_force, max_force)
-            }
-        }
+        drive_torque(&self.def, &self.phys, &self.envs[env], env, k)
     }
 
     /// Starts environment `env`'s episode.
@@ -293,7 +282,7 @@ impl<P: Physics> Robot<P> {
     /// What environment `env`'s action sets before the physics steps: a goal due, the drives'
     /// targets and the torques.
     fn apply_action(&mut self, env: usize, action: &[f32]) {
-        let def = self.def.clone();
+        let def = &self.def;
         let s = &mut self.envs[env];
         if s.goal_due {
             if let Some(g) = &def.goal {
@@ -355,7 +344,7 @@ impl<P: Physics> Robot<P> {
     /// Joint torques (the torque actions', and the drives' when they are explicit) and the
     /// tendons' limits before one physics step of environment `env`.
     fn before_substep(&mut self, env: usize) {
-        let def = self.def.clone();
+        let def = &self.def;
         let implicit = def.file.drives == DriveSolve::Implicit;
         let torqued = |k: usize| match def.actions[k].kind {
             ActionKind::Torque { .. } => true,
@@ -369,7 +358,7 @@ impl<P: Physics> Robot<P> {
                 }
                 let tau = match def.actions[k].kind {
                     ActionKind::Torque { .. } => self.envs[env].torques[k],
-                    _ => self.drive_torque(env, k),
+                    _ => drive_torque(def, &self.phys, &self.envs[env], env, k),
                 };
                 self.phys.add_joint_torque(env, def.actions[k].hinge, tau);
             }
@@ -388,6 +377,21 @@ impl<P: Physics> Robot<P> {
         }
         self.envs[env].dist = self.planar_distance(env);
         self.judge(env);
+    }
+}
+
+/// The torque action `k`'s drive applies now in environment `env` (its state `s`).
+fn drive_torque<P: Physics>(def: &RobotDef, phys: &P, s: &EnvState, env: usize, k: usize) -> f32 {
+    let a = &def.actions[k];
+    let (q, v) = phys.joint(env, a.hinge);
+    match a.kind {
+        ActionKind::Torque { .. } => s.torques[k],
+        ActionKind::Position {
+            kp, kv, max_force, ..
+        } => (kp * (s.targets[k] - q) - kv * v).clamp(-max_force, max_force),
+        ActionKind::Velocity { kv, max_force, .. } => {
+            (kv * (s.targets[k] - v)).clamp(-max_force, max_force)
+        }
     }
 }
 
