@@ -18,6 +18,7 @@ mod llm_loop;
 mod llm_replies;
 mod llm_server;
 mod manipulation;
+mod physics;
 mod play;
 mod report;
 mod robots;

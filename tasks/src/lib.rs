@@ -15,6 +15,7 @@
 //! Every task is a batch of N environments, seeded, with terminations and truncations and
 //! auto-reset, and a ground-truth TPS computed by the task itself, never by the reward.
 
+pub mod articulated;
 pub mod backend;
 pub mod file;
 pub mod frame;
