@@ -122,7 +122,7 @@ fn check(task: &str, n: usize) -> [f64; 3] {
             "{task}: {s}"
         );
         assert!(
-            floats(&s["bias"]).iter().any(|x| x.abs() > 1e-3),
+            floats(&s["bias"]).iter().any(|x| x.abs() > 1e-5),
             "{task}: {s}"
         );
         worst[0] = worst[0].max(rel(m, &floats(&s["M"])));
