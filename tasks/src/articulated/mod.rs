@@ -5,10 +5,15 @@
 //! ([`m3`]). Written from Featherstone's *Rigid Body Dynamics Algorithms* (2008) and MuJoCo's
 //! "Computation" chapter; checked against MuJoCo's `mj_forward` (`tests/physics.rs`).
 
+pub mod contact;
 pub mod m3;
+pub mod physics;
 pub mod smooth;
+pub mod solver;
+pub mod step;
 pub mod tree;
 
+pub use physics::Articulated;
 pub use smooth::{Chains, Data};
 pub use tree::{Tree, TreeError};
 
@@ -26,12 +31,27 @@ pub struct Compiled {
 impl Compiled {
     /// `def`'s model compiled.
     pub fn of(def: &RobotDef) -> Result<Compiled, TreeError> {
-        let tree = Tree::new(
+        Compiled::from_parts(
             &def.model,
             &def.layout,
+            def.file.self_collisions,
+            def.file.floor_friction,
+        )
+    }
+
+    /// A model laid out by `layout` compiled.
+    pub fn from_parts(
+        model: &crate::robot::mjcf::Model,
+        layout: &crate::robot::layout::Layout,
+        self_collisions: bool,
+        floor_friction: f32,
+    ) -> Result<Compiled, TreeError> {
+        let tree = Tree::new(
+            model,
+            layout,
             &tree::Options {
-                self_collisions: def.file.self_collisions,
-                floor_friction: f64::from(def.file.floor_friction),
+                self_collisions,
+                floor_friction: f64::from(floor_friction),
             },
         )?;
         let chains = Chains::new(&tree);

@@ -125,6 +125,9 @@ pub struct Tree {
     pub carrier: Vec<usize>,
     /// Geoms by body.
     pub body_geoms: Vec<Vec<usize>>,
+    /// Each body's last degree of freedom on its way to the world (none for a body welded to
+    /// the world).
+    pub body_dof: Vec<Option<usize>>,
 }
 
 /// Why a model cannot be compiled: the element's line and the reason.
@@ -247,6 +250,7 @@ impl Tree {
             object_body: Vec::new(),
             carrier: layout.carrier.clone(),
             body_geoms: Vec::new(),
+            body_dof: Vec::new(),
         };
         let mut geom_info = Vec::new();
         for (i, b) in model.bodies.iter().enumerate().skip(1) {
@@ -324,6 +328,7 @@ impl Tree {
             }
         }
         t.pairs_of(model, &geom_info, opts.self_collisions);
+        t.body_dof = (0..t.bodies.len()).map(|b| t.last_dof_of(b)).collect();
         Ok(t)
     }
 

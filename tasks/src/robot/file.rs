@@ -14,6 +14,9 @@ use serde::Deserialize;
 pub struct TaskFile {
     /// The MJCF model, relative to this file.
     pub model: String,
+    /// The physics engine that steps the robot: `articulated` (sdkre's own joint-space
+    /// dynamics) or `rapier` (rapier3d's multibodies). `SDKRE_PHYSICS` overrides it.
+    pub physics: Option<Engine>,
     /// The body whose pose is the robot's (default: the first body with a free joint, else the
     /// first body under `<worldbody>` with joints below it: a fixed base).
     pub root: Option<String>,
@@ -158,6 +161,26 @@ pub struct Action {
     pub gear: Option<f32>,
     /// How the action drives a `<position>` actuator (default: the file's `action_mode`).
     pub mode: Option<ActionMode>,
+}
+
+/// A physics engine for robots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Engine {
+    /// sdkre's articulated-body dynamics in joint space.
+    Articulated,
+    /// rapier3d's multibodies.
+    Rapier,
+}
+
+impl Engine {
+    /// Its name in task files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Articulated => "articulated",
+            Engine::Rapier => "rapier",
+        }
+    }
 }
 
 /// How drives are solved.

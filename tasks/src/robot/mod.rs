@@ -75,6 +75,10 @@ pub struct RobotDef {
     reset_order: Vec<usize>,
     /// The rapier template every environment's world is made from.
     rapier: Arc<Template>,
+    /// The model compiled for the articulated backend, or why it cannot be.
+    articulated: Result<Arc<crate::articulated::Compiled>, String>,
+    /// The engine the task steps on.
+    pub engine: file::Engine,
 }
 
 impl RobotDef {
@@ -89,18 +93,22 @@ impl RobotDef {
         self.file.tps.kind == TpsKind::Successes
     }
 
-    /// `n_envs` environments stepped on `threads` threads, on rapier.
-    pub fn frame(self: &Arc<Self>, n_envs: usize, threads: usize) -> Frame<Robot<RapierRobot>> {
+    /// `n_envs` environments stepped on `threads` threads by the engine `make` builds for
+    /// each shard (`make(count)`).
+    fn frame_of<P: Physics>(
+        self: &Arc<Self>,
+        n_envs: usize,
+        threads: usize,
+        make: impl Fn(usize) -> P,
+    ) -> Frame<Robot<P>> {
         let f = Frame::new(
             self.spec.clone(),
             self.tps_agg(),
             n_envs,
             threads,
-            |_, _, count| {
-                Ok::<_, TaskError>(Robot::new(self, RapierRobot::new(&self.rapier, count)))
-            },
+            |_, _, count| Ok::<_, TaskError>(Robot::new(self, make(count))),
         )
-        .expect("building rapier worlds cannot fail");
+        .expect("building a robot's engine cannot fail");
         if self.counts_successes() {
             f.with_running_average()
         } else {
@@ -108,9 +116,38 @@ impl RobotDef {
         }
     }
 
-    /// `n_envs` environments as a task.
+    /// `n_envs` environments stepped on `threads` threads, on rapier.
+    pub fn frame(self: &Arc<Self>, n_envs: usize, threads: usize) -> Frame<Robot<RapierRobot>> {
+        self.frame_of(n_envs, threads, |n| RapierRobot::new(&self.rapier, n))
+    }
+
+    /// `n_envs` environments on the articulated backend (when the model compiles for it).
+    pub fn articulated_frame(
+        self: &Arc<Self>,
+        n_envs: usize,
+        threads: usize,
+    ) -> Result<Frame<Robot<crate::articulated::Articulated>>, String> {
+        let c = self.articulated.clone()?;
+        let dt = self.file.control_dt / self.file.substeps as f32;
+        Ok(self.frame_of(n_envs, threads, |n| {
+            crate::articulated::Articulated::new(&c, n, dt)
+        }))
+    }
+
+    /// The model compiled for the articulated backend, or why it cannot be.
+    pub fn articulated(&self) -> Result<&Arc<crate::articulated::Compiled>, &str> {
+        self.articulated.as_ref().map_err(String::as_str)
+    }
+
+    /// `n_envs` environments as a task, on the task's engine.
     pub fn make(self: &Arc<Self>, n_envs: usize, threads: usize) -> Box<dyn Task> {
-        Box::new(self.frame(n_envs, threads))
+        match self.engine {
+            file::Engine::Rapier => Box::new(self.frame(n_envs, threads)),
+            file::Engine::Articulated => Box::new(
+                self.articulated_frame(n_envs, threads)
+                    .expect("the loader chose the articulated engine only for a model it compiles"),
+            ),
+        }
     }
 
     /// The rapier template (for tests and inspection).

@@ -14,7 +14,7 @@ use crate::rapier::robot::Template;
 use crate::rapier::robot::build::Options;
 use crate::robot::RobotDef;
 use crate::robot::drive::{ActionDef, Coupling};
-use crate::robot::file::TaskFile;
+use crate::robot::file::{Engine, TaskFile};
 use crate::robot::layout::Layout;
 use crate::robot::manip::{Point, SuccessDef};
 use crate::robot::mjcf::Model;
@@ -162,6 +162,15 @@ pub fn build(p: Parts<'_>) -> Result<RobotDef, TaskFileError> {
             rotation_tolerance,
         });
     let measured = p.goals.measured.map(point);
+    let articulated = crate::articulated::Compiled::from_parts(
+        &model,
+        &layout,
+        file.self_collisions,
+        file.floor_friction,
+    )
+    .map(Arc::new)
+    .map_err(|e| format!("{}:{}: {}", model.file.display(), e.line, e.message));
+    let engine = engine_of(&file, &articulated, &model)?;
     let mut reset_order: Vec<usize> = (0..layout.hinges.len()).collect();
     reset_order.sort_by(|a, b| layout.hinges[*a].name.cmp(&layout.hinges[*b].name));
     Ok(RobotDef {
@@ -178,6 +187,47 @@ pub fn build(p: Parts<'_>) -> Result<RobotDef, TaskFileError> {
         measured,
         reset_order,
         rapier: Arc::new(rapier),
+        articulated,
+        engine,
         layout,
     })
+}
+
+/// The engine a robot steps on: `SDKRE_PHYSICS`, else the file's `physics`, else rapier. A model
+/// the articulated backend cannot express is refused when the articulated engine is asked for.
+fn engine_of(
+    file: &TaskFile,
+    articulated: &Result<Arc<crate::articulated::Compiled>, String>,
+    model: &Model,
+) -> Result<Engine, TaskFileError> {
+    let asked = match std::env::var("SDKRE_PHYSICS").ok().as_deref() {
+        Some("rapier") => Some(Engine::Rapier),
+        Some("articulated") => Some(Engine::Articulated),
+        Some(other) => {
+            return Err(TaskFileError {
+                file: "SDKRE_PHYSICS".into(),
+                line: 0,
+                message: format!("SDKRE_PHYSICS = {other:?}: `articulated` or `rapier`"),
+            });
+        }
+        None => file.physics,
+    };
+    match (asked.unwrap_or(Engine::Rapier), articulated) {
+        (Engine::Articulated, Err(why)) => {
+            let _ = model;
+            Err(TaskFileError {
+                file: why.split(':').next().unwrap_or_default().to_string(),
+                line: why
+                    .split(':')
+                    .nth(1)
+                    .and_then(|l| l.parse().ok())
+                    .unwrap_or(0),
+                message: format!(
+                    "the articulated engine cannot step this model: {}",
+                    why.splitn(3, ':').nth(2).unwrap_or(why).trim()
+                ),
+            })
+        }
+        (e, _) => Ok(e),
+    }
 }

@@ -1,0 +1,187 @@
+//! The constraint solve of one physics step, at the velocity level: rows (contact normals and
+//! their two friction directions, active joint limits, joint friction loss), each a Jacobian
+//! row over the degrees of freedom; the Delassus matrix `A = J·M⁻¹·Jᵀ` through the tree-sparse
+//! factor; and projected Gauss–Seidel on the impulses, warm-started from the last step's, with
+//! the friction impulses kept in the cone `|λₜ| ≤ μ·λₙ` (projected on the disc after each
+//! sweep). The impulses then correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
+//!
+//! A contact or limit that is apart by `dist` lets the velocity close at most `dist / dt`
+//! (speculative, so nothing passes in one step); one that penetrates is pushed out at a
+//! fraction [`BAUMGARTE`] of the depth per step.
+
+use super::smooth::{Chains, solve_ld};
+
+/// Fraction of a penetration (or a limit overshoot) removed per physics step.
+pub const BAUMGARTE: f64 = 0.2;
+
+/// What a row is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RowKind {
+    /// A contact's normal: the impulse pushes apart, never pulls.
+    Normal,
+    /// A contact's friction direction, of the normal row `normal`.
+    Friction {
+        /// The normal row.
+        normal: usize,
+        /// The friction coefficient.
+        mu: f64,
+    },
+    /// A limit (joint or tendon): pushes back, never pulls.
+    Limit,
+    /// Joint friction loss, within ±its bound.
+    Bounded {
+        /// The largest impulse.
+        bound: f64,
+    },
+}
+
+/// The rows of one step and what the solve needs of them.
+#[derive(Default, Clone, Debug)]
+pub struct Rows {
+    /// Degrees of freedom.
+    pub nv: usize,
+    /// Jacobians, `nv` values per row.
+    pub j: Vec<f64>,
+    /// `M⁻¹·Jᵀ`, `nv` values per row.
+    pub x: Vec<f64>,
+    /// The velocity each row's `J·q̇⁺` must reach (at least, for one-sided rows; exactly for
+    /// friction).
+    pub target: Vec<f64>,
+    /// Kinds.
+    pub kind: Vec<RowKind>,
+    /// Impulses (warm starts in, solution out).
+    pub lambda: Vec<f64>,
+    /// Delassus matrix (scratch).
+    a: Vec<f64>,
+    /// `J·q̇` of the unconstrained velocities (scratch).
+    b: Vec<f64>,
+}
+
+impl Rows {
+    /// No rows, for `nv` degrees of freedom.
+    pub fn clear(&mut self, nv: usize) {
+        self.nv = nv;
+        self.j.clear();
+        self.target.clear();
+        self.kind.clear();
+        self.lambda.clear();
+    }
+
+    /// Rows so far.
+    pub fn len(&self) -> usize {
+        self.kind.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.kind.is_empty()
+    }
+
+    /// Adds a row with a zero Jacobian (filled by the caller through [`Rows::last_j`]).
+    pub fn push(&mut self, kind: RowKind, target: f64, warm: f64) -> usize {
+        self.j.resize(self.j.len() + self.nv, 0.0);
+        self.target.push(target);
+        self.kind.push(kind);
+        self.lambda.push(warm);
+        self.kind.len() - 1
+    }
+
+    /// The Jacobian of row `r`.
+    pub fn j_mut(&mut self, r: usize) -> &mut [f64] {
+        let nv = self.nv;
+        &mut self.j[r * nv..(r + 1) * nv]
+    }
+
+    /// Solves for the impulses with `iterations` sweeps, `ld` the factor of the mass matrix
+    /// and `v` the unconstrained velocities; adds `M⁻¹·Jᵀ·λ` to `v`.
+    pub fn solve(&mut self, ld: &[f64], ch: &Chains, v: &mut [f64], iterations: usize) {
+        let (n, nv) = (self.len(), self.nv);
+        if n == 0 {
+            return;
+        }
+        self.x.clear();
+        self.x.extend_from_slice(&self.j);
+        for r in 0..n {
+            solve_ld(ld, ch, &mut self.x[r * nv..(r + 1) * nv]);
+        }
+        self.a.clear();
+        self.a.resize(n * n, 0.0);
+        for r in 0..n {
+            let jr = &self.j[r * nv..(r + 1) * nv];
+            for s in r..n {
+                let xs = &self.x[s * nv..(s + 1) * nv];
+                let v: f64 = jr.iter().zip(xs).map(|(a, b)| a * b).sum();
+                self.a[r * n + s] = v;
+                self.a[s * n + r] = v;
+            }
+            // A little regularisation keeps redundant rows (four corners of a box) solvable.
+            self.a[r * n + r] *= 1.0 + 1e-6;
+            self.a[r * n + r] += 1e-12;
+        }
+        self.b.clear();
+        for r in 0..n {
+            let jr = &self.j[r * nv..(r + 1) * nv];
+            self.b
+                .push(jr.iter().zip(v.iter()).map(|(a, b)| a * b).sum());
+        }
+        for _ in 0..iterations {
+            let mut change = 0.0f64;
+            for r in 0..n {
+                let row = &self.a[r * n..(r + 1) * n];
+                let w: f64 = row
+                    .iter()
+                    .zip(&self.lambda)
+                    .map(|(a, l)| a * l)
+                    .sum::<f64>()
+                    + self.b[r];
+                let old = self.lambda[r];
+                let mut l = old - (w - self.target[r]) / row[r];
+                l = match self.kind[r] {
+                    RowKind::Normal | RowKind::Limit => l.max(0.0),
+                    RowKind::Friction { normal, mu } => {
+                        let cap = mu * self.lambda[normal];
+                        l.clamp(-cap, cap)
+                    }
+                    RowKind::Bounded { bound } => l.clamp(-bound, bound),
+                };
+                self.lambda[r] = l;
+                change = change.max((l - old).abs() * row[r].sqrt());
+            }
+            self.project_cones();
+            if change < 1e-10 {
+                break;
+            }
+        }
+        for r in 0..n {
+            let l = self.lambda[r];
+            if l != 0.0 {
+                for (vi, xi) in v.iter_mut().zip(&self.x[r * nv..(r + 1) * nv]) {
+                    *vi += xi * l;
+                }
+            }
+        }
+    }
+
+    /// Keeps each contact's two friction impulses within the disc of radius `μ·λₙ`.
+    fn project_cones(&mut self) {
+        let n = self.len();
+        let mut r = 0;
+        while r + 1 < n {
+            if let (RowKind::Friction { normal, mu }, RowKind::Friction { .. }) =
+                (self.kind[r], self.kind[r + 1])
+            {
+                let cap = mu * self.lambda[normal];
+                let (a, b) = (self.lambda[r], self.lambda[r + 1]);
+                let m = (a * a + b * b).sqrt();
+                if m > cap && m > 0.0 {
+                    let s = cap / m;
+                    self.lambda[r] = a * s;
+                    self.lambda[r + 1] = b * s;
+                }
+                r += 2;
+            } else {
+                r += 1;
+            }
+        }
+    }
+}
