@@ -84,3 +84,6 @@ impl Compiled {
         f
     }
 }
+
+#[cfg(test)]
+mod tests;
