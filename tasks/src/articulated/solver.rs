@@ -7,12 +7,17 @@
 //!
 //! A contact or limit that is apart by `dist` lets the velocity close at most `dist / dt`
 //! (speculative, so nothing passes in one step); one that penetrates is pushed out at a
-//! fraction [`BAUMGARTE`] of the depth per step.
+//! fraction [`BAUMGARTE`] of the depth per step, at most [`MAX_PUSH`].
 
 use super::smooth::{Chains, solve_ld};
 
 /// Fraction of a penetration (or a limit overshoot) removed per physics step.
 pub const BAUMGARTE: f64 = 0.2;
+
+/// The fastest a penetration is pushed out, m/s (rad/s for a limit): a deep overlap (limbs
+/// that passed into each other within one step) is undone over several steps rather than by
+/// one violent kick.
+pub const MAX_PUSH: f64 = 0.5;
 
 /// What a row is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -123,6 +128,14 @@ impl Rows {
             let jr = &self.j[r * nv..(r + 1) * nv];
             self.b
                 .push(jr.iter().zip(v.iter()).map(|(a, b)| a * b).sum());
+        }
+        // A row no motion can change (its bodies held, or moving together) takes no impulse.
+        let scale = (0..n).map(|r| self.a[r * n + r]).fold(0.0f64, f64::max);
+        for r in 0..n {
+            if self.a[r * n + r] < 1e-9 * scale.max(1e-12) {
+                self.lambda[r] = 0.0;
+                self.kind[r] = RowKind::Bounded { bound: 0.0 };
+            }
         }
         for _ in 0..iterations {
             let mut change = 0.0f64;

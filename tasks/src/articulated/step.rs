@@ -13,7 +13,7 @@ use super::Compiled;
 use super::contact::{Contact, FLOOR, collide};
 use super::m3::{Q, V3};
 use super::smooth::Data;
-use super::solver::{BAUMGARTE, RowKind, Rows};
+use super::solver::{BAUMGARTE, MAX_PUSH, RowKind, Rows};
 use super::tree::{Kind, Tree};
 use crate::robot::Drive;
 
@@ -204,7 +204,7 @@ impl Env {
             let target = if c.dist >= 0.0 {
                 -c.dist / dt
             } else {
-                -BAUMGARTE * c.dist / dt
+                (-BAUMGARTE * c.dist / dt).min(MAX_PUSH)
             };
             let b1 = t.geoms[c.g1].body;
             let b2 = (c.g2 != FLOOR).then(|| t.geoms[c.g2].body);
@@ -234,7 +234,7 @@ impl Env {
                 let target = if q >= lo {
                     (lo - q) / dt
                 } else {
-                    BAUMGARTE * (lo - q) / dt
+                    (BAUMGARTE * (lo - q) / dt).min(MAX_PUSH)
                 };
                 let key = Key::Lower(h);
                 let warm = self.warm.get(&key).map_or(0.0, |w| w.0);
@@ -246,7 +246,7 @@ impl Env {
                 let target = if q <= hi {
                     (q - hi) / dt
                 } else {
-                    BAUMGARTE * (q - hi) / dt
+                    (BAUMGARTE * (q - hi) / dt).min(MAX_PUSH)
                 };
                 let key = Key::Upper(h);
                 let warm = self.warm.get(&key).map_or(0.0, |w| w.0);

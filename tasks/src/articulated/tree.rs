@@ -327,8 +327,17 @@ impl Tree {
                 }
             }
         }
-        t.pairs_of(model, &geom_info, opts.self_collisions);
         t.body_dof = (0..t.bodies.len()).map(|b| t.last_dof_of(b)).collect();
+        t.pairs_of(model, &geom_info, opts.self_collisions);
+        // Two geoms that cannot move never meet anything new (nor a still geom the floor).
+        let moves = |g: usize| t.body_dof[t.geoms[g].body].is_some();
+        let pairs = std::mem::take(&mut t.pairs);
+        t.pairs = pairs
+            .into_iter()
+            .filter(|(a, b)| moves(*a) || moves(*b))
+            .collect();
+        let floor = std::mem::take(&mut t.floor_geoms);
+        t.floor_geoms = floor.into_iter().filter(|g| moves(*g)).collect();
         Ok(t)
     }
 
