@@ -150,6 +150,7 @@ fn pair_contacts(t: &Tree, g1: usize, g2: usize, a: (V3, Q), b: (V3, Q), out: &m
         return;
     }
     let friction = s1.friction.max(s2.friction);
+    let first = out.len();
     for m in &manifolds {
         let n = a.1.rotate(V3::of(m.local_n1)).normalize();
         for c in &m.points {
@@ -166,6 +167,42 @@ fn pair_contacts(t: &Tree, g1: usize, g2: usize, a: (V3, Q), b: (V3, Q), out: &m
             });
         }
     }
+    if std::env::var_os("NO_REDUCE").is_none() {
+        reduce(out, first);
+    }
+}
+
+/// Points closer than this on one pair are one point.
+const SAME: f64 = 2e-3;
+
+/// Keeps a pair's contacts (`out[first..]`) to at most four distinct points: the deepest, then
+/// each time the one farthest from those kept (a box face's corners, not its duplicates).
+fn reduce(out: &mut Vec<Contact>, first: usize) {
+    let n = out.len() - first;
+    if n <= 1 {
+        return;
+    }
+    let mut all: Vec<Contact> = out.drain(first..).collect();
+    all.sort_by(|a, b| a.dist.total_cmp(&b.dist));
+    let mut kept: Vec<Contact> = vec![all[0]];
+    while kept.len() < 4 {
+        let far = all
+            .iter()
+            .map(|c| {
+                let d = kept
+                    .iter()
+                    .map(|k| (k.point - c.point).norm())
+                    .fold(f64::MAX, f64::min);
+                (d, c)
+            })
+            .filter(|(d, _)| *d > SAME)
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        match far {
+            Some((_, c)) => kept.push(*c),
+            None => break,
+        }
+    }
+    out.extend(kept);
 }
 
 /// Every contact of the environment's state `d` (its kinematics computed).

@@ -1,7 +1,7 @@
 //! The constraint solve of one physics step, at the velocity level: rows (contact normals and
 //! their two friction directions, active joint limits, joint friction loss), each a Jacobian
-//! row over the degrees of freedom; the Delassus matrix `A = J·M⁻¹·Jᵀ` through the tree-sparse
-//! factor; and projected Gauss–Seidel on the impulses, warm-started from the last step's, with
+//! row over the degrees of freedom with `M⁻¹·Jᵀ` through the tree-sparse factor; and projected
+//! Gauss–Seidel on the impulses, warm-started from the last step's, with
 //! the friction impulses kept in the cone `|λₜ| ≤ μ·λₙ` (projected on the disc after each
 //! sweep). The impulses then correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
 //!
@@ -56,16 +56,20 @@ pub struct Rows {
     pub kind: Vec<RowKind>,
     /// Impulses (warm starts in, solution out).
     pub lambda: Vec<f64>,
-    /// Delassus matrix (scratch).
+    /// Each row's diagonal term of the Delassus matrix (scratch).
     a: Vec<f64>,
-    /// `J·q̇` of the unconstrained velocities (scratch).
-    b: Vec<f64>,
+    /// The degrees of freedom each row's Jacobian is not zero on, one row after another.
+    nz: Vec<u32>,
+    /// Where each row's list starts in `nz` (and one past the last row's end).
+    nz_adr: Vec<usize>,
 }
 
 impl Rows {
     /// No rows, for `nv` degrees of freedom.
     pub fn clear(&mut self, nv: usize) {
         self.nv = nv;
+        self.nz.clear();
+        self.nz_adr.clear();
         self.j.clear();
         self.target.clear();
         self.kind.clear();
@@ -98,7 +102,12 @@ impl Rows {
     }
 
     /// Solves for the impulses with `iterations` sweeps, `ld` the factor of the mass matrix
-    /// and `v` the unconstrained velocities; adds `M⁻¹·Jᵀ·λ` to `v`.
+    /// and `v` the unconstrained velocities; leaves the constrained velocities
+    /// `v + M⁻¹·Jᵀ·λ` in `v`.
+    ///
+    /// Gauss–Seidel on `A = J·M⁻¹·Jᵀ` without forming `A`: each row's residual is `J_r·v` of the
+    /// velocities so far, and its impulse change moves them by `M⁻¹·J_rᵀ·Δλ` (`O(nv)` a row
+    /// instead of `O(rows)`).
     pub fn solve(&mut self, ld: &[f64], ch: &Chains, v: &mut [f64], iterations: usize) {
         let (n, nv) = (self.len(), self.nv);
         if n == 0 {
@@ -106,49 +115,49 @@ impl Rows {
         }
         self.x.clear();
         self.x.extend_from_slice(&self.j);
+        self.nz.clear();
+        self.nz_adr.clear();
         for r in 0..n {
             solve_ld(ld, ch, &mut self.x[r * nv..(r + 1) * nv]);
+            self.nz_adr.push(self.nz.len());
+            let jr = &self.j[r * nv..(r + 1) * nv];
+            self.nz
+                .extend((0..nv).filter(|k| jr[*k] != 0.0).map(|k| k as u32));
         }
+        self.nz_adr.push(self.nz.len());
+        // Each row's own term of A, a little regularised so redundant rows (a box's four
+        // corners) stay solvable.
         self.a.clear();
-        self.a.resize(n * n, 0.0);
         for r in 0..n {
-            let jr = &self.j[r * nv..(r + 1) * nv];
-            for s in r..n {
-                let xs = &self.x[s * nv..(s + 1) * nv];
-                let v: f64 = jr.iter().zip(xs).map(|(a, b)| a * b).sum();
-                self.a[r * n + s] = v;
-                self.a[s * n + r] = v;
-            }
-            // A little regularisation keeps redundant rows (four corners of a box) solvable.
-            self.a[r * n + r] *= 1.0 + 1e-6;
-            self.a[r * n + r] += 1e-12;
-        }
-        self.b.clear();
-        for r in 0..n {
-            let jr = &self.j[r * nv..(r + 1) * nv];
-            self.b
-                .push(jr.iter().zip(v.iter()).map(|(a, b)| a * b).sum());
+            let (jr, xr) = (&self.j[r * nv..(r + 1) * nv], &self.x[r * nv..(r + 1) * nv]);
+            let d: f64 = jr.iter().zip(xr).map(|(a, b)| a * b).sum();
+            self.a.push(d * (1.0 + 1e-6) + 1e-12);
         }
         // A row no motion can change (its bodies held, or moving together) takes no impulse.
-        let scale = (0..n).map(|r| self.a[r * n + r]).fold(0.0f64, f64::max);
+        let scale = self.a.iter().copied().fold(0.0f64, f64::max);
         for r in 0..n {
-            if self.a[r * n + r] < 1e-9 * scale.max(1e-12) {
+            if self.a[r] < 1e-9 * scale.max(1e-12) {
                 self.lambda[r] = 0.0;
                 self.kind[r] = RowKind::Bounded { bound: 0.0 };
+            }
+        }
+        // The warm start's velocities.
+        for r in 0..n {
+            let l = self.lambda[r];
+            if l != 0.0 {
+                axpy(v, &self.x[r * nv..(r + 1) * nv], l);
             }
         }
         for _ in 0..iterations {
             let mut change = 0.0f64;
             for r in 0..n {
-                let row = &self.a[r * n..(r + 1) * n];
-                let w: f64 = row
+                let jr = &self.j[r * nv..(r + 1) * nv];
+                let w: f64 = self.nz[self.nz_adr[r]..self.nz_adr[r + 1]]
                     .iter()
-                    .zip(&self.lambda)
-                    .map(|(a, l)| a * l)
-                    .sum::<f64>()
-                    + self.b[r];
+                    .map(|k| jr[*k as usize] * v[*k as usize])
+                    .sum();
                 let old = self.lambda[r];
-                let mut l = old - (w - self.target[r]) / row[r];
+                let mut l = old - (w - self.target[r]) / self.a[r];
                 l = match self.kind[r] {
                     RowKind::Normal | RowKind::Limit => l.max(0.0),
                     RowKind::Friction { normal, mu } => {
@@ -157,26 +166,23 @@ impl Rows {
                     }
                     RowKind::Bounded { bound } => l.clamp(-bound, bound),
                 };
-                self.lambda[r] = l;
-                change = change.max((l - old).abs() * row[r].sqrt());
+                if l != old {
+                    self.lambda[r] = l;
+                    axpy(v, &self.x[r * nv..(r + 1) * nv], l - old);
+                    change = change.max((l - old).abs() * self.a[r].sqrt());
+                }
             }
-            self.project_cones();
+            self.project_cones(v);
             if change < 1e-10 {
                 break;
             }
         }
-        for r in 0..n {
-            let l = self.lambda[r];
-            if l != 0.0 {
-                for (vi, xi) in v.iter_mut().zip(&self.x[r * nv..(r + 1) * nv]) {
-                    *vi += xi * l;
-                }
-            }
-        }
     }
 
-    /// Keeps each contact's two friction impulses within the disc of radius `μ·λₙ`.
-    fn project_cones(&mut self) {
+    /// Keeps each contact's two friction impulses within the disc of radius `μ·λₙ` (and the
+    /// velocities `v` in step with them).
+    fn project_cones(&mut self, v: &mut [f64]) {
+        let nv = self.nv;
         let n = self.len();
         let mut r = 0;
         while r + 1 < n {
@@ -190,11 +196,20 @@ impl Rows {
                     let s = cap / m;
                     self.lambda[r] = a * s;
                     self.lambda[r + 1] = b * s;
+                    axpy(v, &self.x[r * nv..(r + 1) * nv], a * s - a);
+                    axpy(v, &self.x[(r + 1) * nv..(r + 2) * nv], b * s - b);
                 }
                 r += 2;
             } else {
                 r += 1;
             }
         }
+    }
+}
+
+/// `v += x·s`.
+fn axpy(v: &mut [f64], x: &[f64], s: f64) {
+    for (vi, xi) in v.iter_mut().zip(x) {
+        *vi += xi * s;
     }
 }
