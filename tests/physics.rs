@@ -150,3 +150,92 @@ fn mass_matrix_bias_and_accelerations_match_mujoco_on_every_robot() {
         );
     }
 }
+
+/// MuJoCo's rest height of a scenario of `tests/physics/mujoco_rest.py`.
+fn mujoco_rest(args: &[&str]) -> f64 {
+    let o = std::process::Command::new(python())
+        .arg(root().join("tests/physics/mujoco_rest.py"))
+        .args(args)
+        .current_dir(root().join("tests/physics"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).trim().parse().unwrap()
+}
+
+const BOX: &str = r#"<mujoco><worldbody><geom type="plane" size="5 5 0.1"/>
+  <body name="box" pos="0 0 0.3"><freejoint name="f"/><geom type="box" size="0.1 0.1 0.1" mass="1" friction="0.5"/></body>
+</worldbody></mujoco>"#;
+
+#[test]
+#[ignore = "needs mujoco: tests/pyvenv.sh"]
+fn a_box_and_the_cube_in_the_open_hand_rest_within_a_millimetre_of_mujocos_heights() {
+    use sdkre_tasks::articulated::step::Env;
+    use sdkre_tasks::robot::Physics;
+    // A box dropped on the floor.
+    let dir = tmp();
+    let xml = dir.path().join("box.xml");
+    std::fs::write(&xml, BOX).unwrap();
+    let model = sdkre_tasks::robot::mjcf::parse(BOX, &xml).unwrap();
+    let layout = sdkre_tasks::robot::layout::Layout::new(&model, 1, None, Vec::new());
+    let c = Compiled::from_parts(&model, &layout, false, 0.5).unwrap();
+    let mut e = Env::new(&c);
+    for _ in 0..240 {
+        e.step(&c, 1.0 / 120.0, 30);
+    }
+    let theirs = mujoco_rest(&["box", xml.to_str().unwrap(), "2"]);
+    let ours = e.d.qpos[2];
+    eprintln!("box rests at {ours:.5} m, MuJoCo's at {theirs:.5} m");
+    assert!((ours - theirs).abs() < 1e-3, "{ours} against {theirs}");
+    // The cube dropped into the Shadow hand, every driven joint held at 0 (in its range).
+    let def = sdkre_tasks::resolve("shadow-hand").unwrap();
+    let robot = def.robot().unwrap().clone();
+    let compiled = robot.articulated().unwrap().clone();
+    let dt = robot.file.control_dt / robot.file.substeps as f32;
+    let mut p = sdkre_tasks::articulated::Articulated::new(&compiled, 1, dt);
+    p.restore(0);
+    let hinges = &robot.layout.hinges;
+    let q: Vec<f32> = hinges
+        .iter()
+        .map(|h| h.range.map_or(0.0, |[lo, hi]| 0.0f32.clamp(lo, hi)))
+        .collect();
+    p.set_joints(0, &q, &vec![0.0; hinges.len()]);
+    for m in &robot.model.motors {
+        if let sdkre_tasks::robot::mjcf::Drive::Position { kp, kv } = m.drive {
+            let h = robot.layout.hinge(&m.joint).unwrap();
+            let target = m.ctrlrange.map_or(0.0, |[lo, hi]| 0.0f32.clamp(lo, hi));
+            let max_force = m.forcerange.map_or(f32::MAX, |r| r[1]);
+            p.set_drive(
+                0,
+                h,
+                sdkre_tasks::robot::Drive::Position {
+                    target,
+                    kp,
+                    kv,
+                    max_force,
+                },
+            );
+        }
+    }
+    let start =
+        sdkre_tasks::math::Pose::from_translation(sdkre_tasks::math::Vector::new(1.0, 0.87, 0.2));
+    p.place_object(0, 0, start);
+    for _ in 0..(2.0 / dt) as usize {
+        p.substep(0, 1);
+    }
+    let ours = f64::from(p.object_pose(0, 0).translation.z);
+    let model = root().join(&robot.model.file);
+    let theirs = mujoco_rest(&[
+        "hand",
+        model.to_str().unwrap(),
+        "2",
+        "1.0",
+        "0.87",
+        "0.2",
+        "0.025",
+        "0.071",
+        "1.0",
+    ]);
+    eprintln!("the cube rests in the hand at {ours:.5} m, in MuJoCo's at {theirs:.5} m");
+    assert!((ours - theirs).abs() < 1e-3, "{ours} against {theirs}");
+}

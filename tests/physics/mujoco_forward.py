@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 
-def load(path):
+def load_spec(path):
     spec = mujoco.MjSpec.from_file(path)
     base = os.path.dirname(os.path.abspath(path))
     meshdir = spec.meshdir or ""
@@ -32,7 +32,11 @@ def load(path):
     for geom in list(spec.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.meshname in missing:
             spec.delete(geom)
-    return spec.compile()
+    return spec
+
+
+def load(path):
+    return load_spec(path).compile()
 
 
 def main():

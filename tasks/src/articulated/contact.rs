@@ -32,8 +32,19 @@ pub struct Contact {
     pub key: (usize, usize, u32, u32),
 }
 
-/// Contacts within this distance are kept (so an approach is caught before it penetrates).
+/// Contacts within this distance are kept (so an approach is caught before it penetrates),
+/// plus the distance the geoms can close within the step ([`sweep`]).
 pub const PREDICTION: f64 = 0.005;
+
+/// How far a geom's points can move in a step of `dt`: its body's origin speed plus its angular
+/// speed times the geom's reach from the origin (a fast foot is caught before it passes into
+/// the floor within one step).
+pub fn sweep(t: &Tree, d: &Data, g: usize, dt: f64) -> f64 {
+    let geom = &t.geoms[g];
+    let b = geom.body;
+    let (v, w) = d.point_velocity(b, d.xpos[b]);
+    (v.norm() + w.norm() * (geom.pos.norm() + geom.radius)) * dt
+}
 
 /// A geom's world pose.
 pub fn geom_pose(t: &Tree, d: &Data, g: usize) -> (V3, Q) {
@@ -51,17 +62,17 @@ fn relative(p0: V3, q0: Q, p: V3, q: Q) -> crate::math::Pose {
     crate::math::Pose::from_parts(inv.rotate(p - p0).f32(), inv.compose(q).normalize().f32())
 }
 
-/// Contacts of a geom with the floor.
-fn floor_contacts(t: &Tree, g: usize, p: V3, q: Q, out: &mut Vec<Contact>) {
+/// Contacts of a geom with the floor, within `margin`.
+fn floor_contacts(t: &Tree, g: usize, p: V3, q: Q, margin: f64, out: &mut Vec<Contact>) {
     let geom = &t.geoms[g];
-    if p.0[2] - geom.radius > PREDICTION {
+    if p.0[2] - geom.radius > margin {
         return;
     }
     let friction = geom.friction.max(t.floor_friction);
     let up = V3::new(0.0, 0.0, 1.0);
     let mut push = |at: V3, radius: f64, k: u32| {
         let dist = at.0[2] - radius;
-        if dist <= PREDICTION {
+        if dist <= margin {
             out.push(Contact {
                 g1: g,
                 g2: FLOOR,
@@ -100,7 +111,7 @@ fn floor_contacts(t: &Tree, g: usize, p: V3, q: Q, out: &mut Vec<Contact>) {
                     &pos12,
                     geom.shape.as_ref(),
                     &floor,
-                    PREDICTION as f32,
+                    margin as f32,
                     &mut manifolds,
                     &mut ws,
                 )
@@ -127,10 +138,17 @@ fn floor_contacts(t: &Tree, g: usize, p: V3, q: Q, out: &mut Vec<Contact>) {
     }
 }
 
-/// Contacts of two geoms, by parry.
-fn pair_contacts(t: &Tree, g1: usize, g2: usize, a: (V3, Q), b: (V3, Q), out: &mut Vec<Contact>) {
+/// Contacts of two geoms within `margin`, by parry.
+fn pair_contacts(
+    t: &Tree,
+    (g1, g2): (usize, usize),
+    a: (V3, Q),
+    b: (V3, Q),
+    margin: f64,
+    out: &mut Vec<Contact>,
+) {
     let (s1, s2) = (&t.geoms[g1], &t.geoms[g2]);
-    if (a.0 - b.0).norm() > s1.radius + s2.radius + PREDICTION {
+    if (a.0 - b.0).norm() > s1.radius + s2.radius + margin {
         return;
     }
     let pos12 = relative(a.0, a.1, b.0, b.1);
@@ -141,7 +159,7 @@ fn pair_contacts(t: &Tree, g1: usize, g2: usize, a: (V3, Q), b: (V3, Q), out: &m
             &pos12,
             s1.shape.as_ref(),
             s2.shape.as_ref(),
-            PREDICTION as f32,
+            margin as f32,
             &mut manifolds,
             &mut ws,
         )
@@ -167,9 +185,7 @@ fn pair_contacts(t: &Tree, g1: usize, g2: usize, a: (V3, Q), b: (V3, Q), out: &m
             });
         }
     }
-    if std::env::var_os("NO_REDUCE").is_none() {
-        reduce(out, first);
-    }
+    reduce(out, first);
 }
 
 /// Points closer than this on one pair are one point.
@@ -205,16 +221,27 @@ fn reduce(out: &mut Vec<Contact>, first: usize) {
     out.extend(kept);
 }
 
-/// Every contact of the environment's state `d` (its kinematics computed).
-pub fn collide(t: &Tree, d: &Data, poses: &mut Vec<(V3, Q)>, out: &mut Vec<Contact>) {
+/// Every contact of the environment's state `d` (its kinematics and velocities computed) that
+/// a step of `dt` could reach.
+pub fn collide(
+    t: &Tree,
+    d: &Data,
+    dt: f64,
+    poses: &mut Vec<(V3, Q)>,
+    sweeps: &mut Vec<f64>,
+    out: &mut Vec<Contact>,
+) {
     out.clear();
     poses.clear();
     poses.extend((0..t.geoms.len()).map(|g| geom_pose(t, d, g)));
+    sweeps.clear();
+    sweeps.extend((0..t.geoms.len()).map(|g| sweep(t, d, g, dt)));
     for &g in &t.floor_geoms {
         let (p, q) = poses[g];
-        floor_contacts(t, g, p, q, out);
+        floor_contacts(t, g, p, q, PREDICTION + sweeps[g], out);
     }
     for &(g1, g2) in &t.pairs {
-        pair_contacts(t, g1, g2, poses[g1], poses[g2], out);
+        let margin = PREDICTION + sweeps[g1] + sweeps[g2];
+        pair_contacts(t, (g1, g2), poses[g1], poses[g2], margin, out);
     }
 }

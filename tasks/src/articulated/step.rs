@@ -1,6 +1,6 @@
 //! One physics step of one environment, as the stages of a reference engine run it:
-//! the mass matrix (CRBA) → the bias forces (RNEA, again at the half step's velocity) → the
-//! smooth acceleration with joint damping,
+//! the mass matrix (CRBA) → the bias forces (RNEA, at the half step's velocity) → the smooth
+//! acceleration with joint damping,
 //! stiffness and the drives' gains treated implicitly (`(M + dt·B + dt²·K)·q̈ = τ − c − B·q̇ −
 //! K·(q + dt·q̇ − q*)`, MuJoCo's implicit idea extended to the springs, so stiff drives stay
 //! stable at 60 Hz) → collision (parry) → constraint rows → the constraint solve (projected
@@ -50,9 +50,12 @@ pub struct Env {
     rows: Rows,
     keys: Vec<Key>,
     poses: Vec<(V3, Q)>,
+    sweeps: Vec<f64>,
     extra: Vec<f64>,
     f: Vec<f64>,
     saved: Vec<f64>,
+    /// The velocities before the last step.
+    prev_qvel: Vec<f64>,
 }
 
 impl Env {
@@ -71,9 +74,11 @@ impl Env {
             rows: Rows::default(),
             keys: Vec::new(),
             poses: Vec::new(),
+            sweeps: Vec::new(),
             extra: vec![0.0; t.nv],
             f: vec![0.0; t.nv],
             saved: Vec::new(),
+            prev_qvel: vec![0.0; t.nv],
         };
         e.restore(c);
         e
@@ -97,6 +102,13 @@ impl Env {
 
     /// Recomputes what follows from the state (after it was set by hand).
     pub fn refresh(&mut self, t: &Tree) {
+        self.d.kinematics(t);
+        self.d.velocities(t);
+        self.prev_qvel.copy_from_slice(&self.d.qvel);
+    }
+
+    /// What follows from the state after a step (the last step's velocities kept).
+    fn advance(&mut self, t: &Tree) {
         self.d.kinematics(t);
         self.d.velocities(t);
     }
@@ -159,38 +171,46 @@ impl Env {
     pub fn step(&mut self, c: &Compiled, dt: f64, iterations: usize) {
         let (t, ch) = (&c.tree, &c.chains);
         self.d.crba(t, ch);
-        self.d.rnea(t, GRAVITY);
-        self.smooth_forces(t, dt);
-        self.d.factor(ch, &self.extra);
-        self.d.solve(ch, &mut self.f);
-        // The velocity-dependent forces again at the half step's velocity (a midpoint
-        // estimate: plain semi-implicit Euler gains energy in proportion to the step, 7 % of
-        // a double pendulum's swing over 10 s at 1 ms; this keeps it to 0.1 %).
+        // The velocity-dependent forces at the half step's velocity, extrapolated from the
+        // last step's constrained change (`q̇ + (q̇ − q̇_prev)/2`): plain semi-implicit Euler
+        // gains energy in proportion to the step (7 % of a double pendulum's swing over 10 s at
+        // 1 ms; this keeps it near 0.1 %), and an unconstrained half step would be far off
+        // wherever a contact or a limit holds a joint against a large torque.
         self.saved.clear();
         self.saved.extend_from_slice(&self.d.qvel);
         for k in 0..t.nv {
-            self.d.qvel[k] += 0.5 * dt * self.f[k];
+            self.d.qvel[k] += 0.5 * (self.saved[k] - self.prev_qvel[k]);
         }
         self.d.velocities(t);
         self.d.rnea(t, GRAVITY);
         self.d.qvel.copy_from_slice(&self.saved);
         self.d.velocities(t);
         self.smooth_forces(t, dt);
+        self.d.factor(ch, &self.extra);
         self.d.solve(ch, &mut self.f);
         // The unconstrained velocities, in `f`.
         for k in 0..t.nv {
             self.f[k] = self.d.qvel[k] + dt * self.f[k];
         }
-        collide(t, &self.d, &mut self.poses, &mut self.contacts);
+        collide(
+            t,
+            &self.d,
+            dt,
+            &mut self.poses,
+            &mut self.sweeps,
+            &mut self.contacts,
+        );
         self.rows_of(t, dt);
         let mut v = std::mem::take(&mut self.f);
         self.rows.solve(&self.d.ld, ch, &mut v, iterations);
         self.keep_warm();
+        self.prev_qvel.copy_from_slice(&self.d.qvel);
         self.integrate(t, &v, dt);
         self.f = v;
-        self.refresh(t);
+        self.advance(t);
+        // Non-finite, or so fast that no robot could be (10⁴ rad/s or m/s): the step went wrong.
         self.diverged = !(self.d.qpos.iter().all(|x| x.is_finite())
-            && self.d.qvel.iter().all(|x| x.is_finite()));
+            && self.d.qvel.iter().all(|x| x.abs() < 1e4));
     }
 
     /// The constraint rows of the step: contacts, active limits, friction loss.
