@@ -163,6 +163,9 @@ pub struct Action {
     pub mode: Option<ActionMode>,
 }
 
+/// The engine a robot task steps on when neither its file nor `SDKRE_PHYSICS` names one.
+pub const DEFAULT_ENGINE: Engine = Engine::Rapier;
+
 /// A physics engine for robots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -76,7 +76,7 @@ pub struct RobotDef {
     /// The rapier template every environment's world is made from.
     rapier: Arc<Template>,
     /// The model compiled for the articulated backend, or why it cannot be.
-    articulated: Result<Arc<crate::articulated::Compiled>, String>,
+    articulated: Result<Arc<crate::articulated::Compiled>, TaskFileError>,
     /// The engine the task steps on.
     pub engine: file::Engine,
 }
@@ -126,7 +126,7 @@ impl RobotDef {
         self: &Arc<Self>,
         n_envs: usize,
         threads: usize,
-    ) -> Result<Frame<Robot<crate::articulated::Articulated>>, String> {
+    ) -> Result<Frame<Robot<crate::articulated::Articulated>>, TaskFileError> {
         let c = self.articulated.clone()?;
         let dt = self.file.control_dt / self.file.substeps as f32;
         Ok(self.frame_of(n_envs, threads, |n| {
@@ -135,8 +135,8 @@ impl RobotDef {
     }
 
     /// The model compiled for the articulated backend, or why it cannot be.
-    pub fn articulated(&self) -> Result<&Arc<crate::articulated::Compiled>, &str> {
-        self.articulated.as_ref().map_err(String::as_str)
+    pub fn articulated(&self) -> Result<&Arc<crate::articulated::Compiled>, &TaskFileError> {
+        self.articulated.as_ref()
     }
 
     /// `n_envs` environments as a task, on the task's engine.

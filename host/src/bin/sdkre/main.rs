@@ -31,6 +31,11 @@ use common::Outcome;
     about = "Reward design by SD-KRE, with every reward run in a WebAssembly sandbox"
 )]
 struct Cli {
+    /// The physics engine of robot (MJCF) tasks: `articulated` (sdkre's own joint-space
+    /// dynamics) or `rapier` (rapier3d's multibodies); overrides a task file's `physics`, and
+    /// reaches every process the command starts (as `SDKRE_PHYSICS`).
+    #[arg(long, global = true, value_parser = ["articulated", "rapier"])]
+    physics: Option<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -96,6 +101,14 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    if let Some(engine) = &cli.physics {
+        // SAFETY: nothing else runs yet (no thread has been started), so no other code can be
+        // reading the environment while it changes; children of the command inherit it.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var("SDKRE_PHYSICS", engine);
+        }
+    }
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {

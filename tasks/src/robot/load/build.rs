@@ -14,7 +14,7 @@ use crate::rapier::robot::Template;
 use crate::rapier::robot::build::Options;
 use crate::robot::RobotDef;
 use crate::robot::drive::{ActionDef, Coupling};
-use crate::robot::file::{Engine, TaskFile};
+use crate::robot::file::{DEFAULT_ENGINE, Engine, TaskFile};
 use crate::robot::layout::Layout;
 use crate::robot::manip::{Point, SuccessDef};
 use crate::robot::mjcf::Model;
@@ -169,8 +169,12 @@ pub fn build(p: Parts<'_>) -> Result<RobotDef, TaskFileError> {
         file.floor_friction,
     )
     .map(Arc::new)
-    .map_err(|e| format!("{}:{}: {}", model.file.display(), e.line, e.message));
-    let engine = engine_of(&file, &articulated, &model)?;
+    .map_err(|e| TaskFileError {
+        file: model.file.display().to_string(),
+        line: e.line,
+        message: e.message,
+    });
+    let engine = engine_of(&file, &articulated)?;
     let mut reset_order: Vec<usize> = (0..layout.hinges.len()).collect();
     reset_order.sort_by(|a, b| layout.hinges[*a].name.cmp(&layout.hinges[*b].name));
     Ok(RobotDef {
@@ -193,14 +197,16 @@ pub fn build(p: Parts<'_>) -> Result<RobotDef, TaskFileError> {
     })
 }
 
-/// The engine a robot steps on: `SDKRE_PHYSICS`, else the file's `physics`, else rapier. A model
-/// the articulated backend cannot express is refused when the articulated engine is asked for.
+/// The engine a robot steps on: `SDKRE_PHYSICS` (`sdkre --physics`), else the file's
+/// `physics`, else [`DEFAULT_ENGINE`]. A model the articulated engine cannot express is refused,
+/// with its element's line, when that engine is asked for; when it is only the default, the
+/// robot steps on rapier and a warning says why.
 fn engine_of(
     file: &TaskFile,
-    articulated: &Result<Arc<crate::articulated::Compiled>, String>,
-    model: &Model,
+    articulated: &Result<Arc<crate::articulated::Compiled>, TaskFileError>,
 ) -> Result<Engine, TaskFileError> {
     let asked = match std::env::var("SDKRE_PHYSICS").ok().as_deref() {
+        None | Some("") => file.physics,
         Some("rapier") => Some(Engine::Rapier),
         Some("articulated") => Some(Engine::Articulated),
         Some(other) => {
@@ -210,24 +216,24 @@ fn engine_of(
                 message: format!("SDKRE_PHYSICS = {other:?}: `articulated` or `rapier`"),
             });
         }
-        None => file.physics,
     };
-    match (asked.unwrap_or(Engine::Rapier), articulated) {
-        (Engine::Articulated, Err(why)) => {
-            let _ = model;
-            Err(TaskFileError {
-                file: why.split(':').next().unwrap_or_default().to_string(),
-                line: why
-                    .split(':')
-                    .nth(1)
-                    .and_then(|l| l.parse().ok())
-                    .unwrap_or(0),
-                message: format!(
-                    "the articulated engine cannot step this model: {}",
-                    why.splitn(3, ':').nth(2).unwrap_or(why).trim()
-                ),
-            })
+    match (asked, articulated) {
+        (Some(Engine::Articulated), Err(e)) => Err(TaskFileError {
+            message: format!(
+                "the articulated engine cannot step this model: {}",
+                e.message
+            ),
+            ..e.clone()
+        }),
+        (Some(e), _) => Ok(e),
+        (None, Err(e)) if DEFAULT_ENGINE == Engine::Articulated => {
+            eprintln!(
+                "warning: {e}; the articulated engine cannot step this model, so it steps on \
+                 rapier's multibodies (physics = \"rapier\" in the task file says so and \
+                 silences this)"
+            );
+            Ok(Engine::Rapier)
         }
-        (e, _) => Ok(e),
+        (None, _) => Ok(DEFAULT_ENGINE),
     }
 }
