@@ -1,9 +1,10 @@
 //! The constraint solve of one physics step, at the velocity level: rows (contact normals and
 //! their two friction directions, active joint limits, joint friction loss), each a Jacobian
 //! row over the degrees of freedom with `M⁻¹·Jᵀ` through the tree-sparse factor; and projected
-//! Gauss–Seidel on the impulses, warm-started from the last step's, with
-//! the friction impulses kept in the cone `|λₜ| ≤ μ·λₙ` (projected on the disc after each
-//! sweep). The impulses then correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
+//! Gauss–Seidel on the impulses, warm-started from the last step's, with a contact's two
+//! friction impulses solved together and kept in the cone `|λₜ| ≤ μ·λₙ` (projected on the
+//! disc), and contact normals and limits regularised as MuJoCo's are ([`SOFTNESS`]). The impulses then
+//! correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
 //!
 //! A contact or limit that is apart by `dist` lets the velocity close at most `dist / dt`
 //! (speculative, so nothing passes in one step); one that penetrates is pushed out at a
@@ -18,6 +19,13 @@ pub const BAUMGARTE: f64 = 0.2;
 /// that passed into each other within one step) is undone over several steps rather than by
 /// one violent kick.
 pub const MAX_PUSH: f64 = 0.5;
+
+/// The regularisation of a contact normal or a limit row, as a fraction of its diagonal term:
+/// `(1 − d)/d` for MuJoCo's default impedance at the surface, `d = 0.9`. Rows that cannot all
+/// be met (limbs squeezed between a limit and each other, nearly parallel normals pushing
+/// against each other) then share a bounded impulse instead of growing theirs with every
+/// sweep until the small difference between them flings the robot.
+pub const SOFTNESS: f64 = 1.0 / 9.0;
 
 /// What a row is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,6 +66,12 @@ pub struct Rows {
     pub lambda: Vec<f64>,
     /// Each row's diagonal term of the Delassus matrix (scratch).
     a: Vec<f64>,
+    /// Each row's regularisation (scratch).
+    reg: Vec<f64>,
+    /// A friction pair's off-diagonal term of `A`, at its first row (scratch).
+    off: Vec<f64>,
+    /// Below this diagonal term a row is one no motion can change.
+    tiny: f64,
     /// The degrees of freedom each row's Jacobian is not zero on, one row after another.
     nz: Vec<u32>,
     /// Where each row's list starts in `nz` (and one past the last row's end).
@@ -128,17 +142,41 @@ impl Rows {
         // Each row's own term of A, a little regularised so redundant rows (a box's four
         // corners) stay solvable.
         self.a.clear();
+        self.reg.clear();
         for r in 0..n {
             let (jr, xr) = (&self.j[r * nv..(r + 1) * nv], &self.x[r * nv..(r + 1) * nv]);
             let d: f64 = jr.iter().zip(xr).map(|(a, b)| a * b).sum();
-            self.a.push(d * (1.0 + 1e-6) + 1e-12);
+            let reg = match self.kind[r] {
+                RowKind::Normal | RowKind::Limit => SOFTNESS * d,
+                _ => 1e-6 * d,
+            };
+            self.reg.push(reg);
+            self.a.push(d + reg + 1e-12);
+        }
+        self.off.clear();
+        self.off.resize(n, 0.0);
+        let mut r = 0;
+        while r < n {
+            if matches!(self.kind[r], RowKind::Friction { .. }) {
+                let (jr, xs) = (
+                    &self.j[r * nv..(r + 1) * nv],
+                    &self.x[(r + 1) * nv..(r + 2) * nv],
+                );
+                self.off[r] = jr.iter().zip(xs).map(|(a, b)| a * b).sum();
+                r += 2;
+            } else {
+                r += 1;
+            }
         }
         // A row no motion can change (its bodies held, or moving together) takes no impulse.
         let scale = self.a.iter().copied().fold(0.0f64, f64::max);
+        self.tiny = 1e-9 * scale.max(1e-12);
         for r in 0..n {
-            if self.a[r] < 1e-9 * scale.max(1e-12) {
+            if self.a[r] < self.tiny {
                 self.lambda[r] = 0.0;
-                self.kind[r] = RowKind::Bounded { bound: 0.0 };
+                if !matches!(self.kind[r], RowKind::Friction { .. }) {
+                    self.kind[r] = RowKind::Bounded { bound: 0.0 };
+                }
             }
         }
         // The warm start's velocities.
@@ -150,60 +188,82 @@ impl Rows {
         }
         for _ in 0..iterations {
             let mut change = 0.0f64;
-            for r in 0..n {
-                let jr = &self.j[r * nv..(r + 1) * nv];
-                let w: f64 = self.nz[self.nz_adr[r]..self.nz_adr[r + 1]]
-                    .iter()
-                    .map(|k| jr[*k as usize] * v[*k as usize])
-                    .sum();
+            let mut r = 0;
+            while r < n {
+                if let RowKind::Friction { normal, mu } = self.kind[r] {
+                    change = change.max(self.friction_pair(r, mu * self.lambda[normal], v));
+                    r += 2;
+                    continue;
+                }
+                let w = self.residual(r, v);
                 let old = self.lambda[r];
-                let mut l = old - (w - self.target[r]) / self.a[r];
+                let mut l = old - (w - self.target[r] + self.reg[r] * old) / self.a[r];
                 l = match self.kind[r] {
                     RowKind::Normal | RowKind::Limit => l.max(0.0),
-                    RowKind::Friction { normal, mu } => {
-                        let cap = mu * self.lambda[normal];
-                        l.clamp(-cap, cap)
-                    }
                     RowKind::Bounded { bound } => l.clamp(-bound, bound),
+                    RowKind::Friction { .. } => unreachable!("friction rows are taken in pairs"),
                 };
                 if l != old {
                     self.lambda[r] = l;
                     axpy(v, &self.x[r * nv..(r + 1) * nv], l - old);
                     change = change.max((l - old).abs() * self.a[r].sqrt());
                 }
+                r += 1;
             }
-            self.project_cones(v);
             if change < 1e-10 {
                 break;
             }
         }
     }
 
-    /// Keeps each contact's two friction impulses within the disc of radius `μ·λₙ` (and the
-    /// velocities `v` in step with them).
-    fn project_cones(&mut self, v: &mut [f64]) {
+    /// `J_r·v` over the row's non-zero entries.
+    fn residual(&self, r: usize, v: &[f64]) -> f64 {
+        let jr = &self.j[r * self.nv..(r + 1) * self.nv];
+        self.nz[self.nz_adr[r]..self.nz_adr[r + 1]]
+            .iter()
+            .map(|k| jr[*k as usize] * v[*k as usize])
+            .sum()
+    }
+
+    /// One contact's two friction rows `r` and `r + 1` solved together (their 2×2 block of
+    /// `A`) and the pair projected onto the disc of radius `cap`; returns the change. Solved
+    /// one row after the other and then projected, a sliding box's corners keep sideways
+    /// impulses that push against each other and take 3 % of the friction its slide should get.
+    fn friction_pair(&mut self, r: usize, cap: f64, v: &mut [f64]) -> f64 {
         let nv = self.nv;
-        let n = self.len();
-        let mut r = 0;
-        while r + 1 < n {
-            if let (RowKind::Friction { normal, mu }, RowKind::Friction { .. }) =
-                (self.kind[r], self.kind[r + 1])
-            {
-                let cap = mu * self.lambda[normal];
-                let (a, b) = (self.lambda[r], self.lambda[r + 1]);
-                let m = (a * a + b * b).sqrt();
-                if m > cap && m > 0.0 {
-                    let s = cap / m;
-                    self.lambda[r] = a * s;
-                    self.lambda[r + 1] = b * s;
-                    axpy(v, &self.x[r * nv..(r + 1) * nv], a * s - a);
-                    axpy(v, &self.x[(r + 1) * nv..(r + 2) * nv], b * s - b);
-                }
-                r += 2;
-            } else {
-                r += 1;
-            }
+        let (l1, l2) = (self.lambda[r], self.lambda[r + 1]);
+        let w1 = self.residual(r, v) + self.reg[r] * l1;
+        let w2 = self.residual(r + 1, v) + self.reg[r + 1] * l2;
+        let (a1, a2, a12) = (self.a[r], self.a[r + 1], self.off[r]);
+        let det = a1 * a2 - a12 * a12;
+        let (d1, d2) = if a1 < self.tiny || a2 < self.tiny {
+            // A direction no motion can change takes no impulse.
+            let one = |w: f64, a: f64, l: f64| if a < self.tiny { l } else { w / a };
+            (one(w1, a1, l1), one(w2, a2, l2))
+        } else if det > 1e-12 * a1 * a2 {
+            ((a2 * w1 - a12 * w2) / det, (a1 * w2 - a12 * w1) / det)
+        } else {
+            (w1 / a1, w2 / a2)
+        };
+        let (mut n1, mut n2) = (l1 - d1, l2 - d2);
+        if n1 * n1 + n2 * n2 > cap * cap {
+            // Sliding: the block's own step would turn the impulse towards `A⁻¹·w` rather than
+            // against the slip `w`, so the step is taken along `w` alone (at the block's
+            // largest eigenvalue, so it never overshoots), then projected on the disc.
+            let mid = 0.5 * (a1 + a2);
+            let top = mid + (0.25 * (a1 - a2) * (a1 - a2) + a12 * a12).sqrt();
+            n1 = l1 - w1 / top;
+            n2 = l2 - w2 / top;
+            let m = (n1 * n1 + n2 * n2).sqrt();
+            let s = if m > cap && m > 0.0 { cap / m } else { 1.0 };
+            n1 *= s;
+            n2 *= s;
         }
+        self.lambda[r] = n1;
+        self.lambda[r + 1] = n2;
+        axpy(v, &self.x[r * nv..(r + 1) * nv], n1 - l1);
+        axpy(v, &self.x[(r + 1) * nv..(r + 2) * nv], n2 - l2);
+        ((n1 - l1).abs() * a1.sqrt()).max((n2 - l2).abs() * a2.sqrt())
     }
 }
 

@@ -47,7 +47,8 @@ pub struct Env {
     /// The state went non-finite.
     pub diverged: bool,
     warm: HashMap<Key, (f64, V3)>,
-    rows: Rows,
+    /// The last step's rows.
+    pub rows: Rows,
     keys: Vec<Key>,
     poses: Vec<(V3, Q)>,
     sweeps: Vec<f64>,

@@ -1,5 +1,6 @@
 //! The articulated backend against what physics says: a box at rest, a box sliding to a stop
-//! at μ·g, a double pendulum keeping its energy, and a joint at its limit.
+//! at μ·g, a double pendulum keeping its energy, a joint at its limit, and a limit and the
+//! floor that cannot both be met.
 
 use std::path::Path;
 
@@ -139,13 +140,55 @@ fn a_joint_driven_past_its_limit_stops_at_it() {
             .replace(
                 "<joint name=\"a\" type=\"hinge\" axis=\"0 1 0\"/>",
                 "<joint name=\"a\" type=\"hinge\" axis=\"0 1 0\" range=\"-0.5 0.5\"/>",
+            )
+            // The lower link damped, so the pair comes to rest (undamped, its swing lifts the
+            // upper link off its stop now and then, as it would).
+            .replace(
+                "<joint name=\"b\" type=\"hinge\" axis=\"0 1 0\"/>",
+                "<joint name=\"b\" type=\"hinge\" axis=\"0 1 0\" damping=\"0.5\"/>",
             ),
     );
     let mut e = Env::new(&c);
-    // Gravity turns the arm down (about +y): it stops at the upper limit.
+    // Gravity turns the arm down (about +y): it stops at the upper limit, never far past it.
+    let mut furthest = f64::MIN;
     for _ in 0..600 {
         e.step(&c, 1.0 / 120.0, 30);
+        furthest = furthest.max(e.d.qpos[0]);
     }
+    assert!(furthest < 0.5 + 5e-3, "went to {furthest}");
     assert!((e.d.qpos[0] - 0.5).abs() < 2e-3, "{}", e.d.qpos[0]);
     assert!(e.d.qvel[0].abs() < 1e-2, "{}", e.d.qvel[0]);
+}
+
+#[test]
+fn a_limit_pressing_a_link_into_the_floor_takes_a_bounded_impulse() {
+    // The arm's lower limit (0.1 rad) holds its far end 2 cm inside the floor: the floor's row
+    // and the limit's cannot both be met. Unregularised, their impulses would grow with every
+    // solver sweep; regularised, more sweeps converge on the same bounded ones.
+    let c = compiled(
+        r#"<mujoco><compiler angle="radian"/><worldbody><geom type="plane" size="5 5 0.1"/>
+  <body name="arm" pos="0 0 0.08"><joint name="a" type="hinge" axis="0 1 0" range="0.1 0.5"/>
+    <geom type="capsule" fromto="0 0 0 0.5 0 0" size="0.05" mass="1"/>
+  </body>
+</worldbody></mujoco>"#,
+    );
+    let step = |iterations: usize| {
+        let mut e = Env::new(&c);
+        e.d.qpos[0] = 0.1;
+        e.refresh(&c.tree);
+        e.step(&c, 1.0 / 120.0, iterations);
+        let largest = e.rows.lambda.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+        (largest, e.d.qvel[0])
+    };
+    let (few, v_few) = step(30);
+    let (many, v_many) = step(3000);
+    assert!(few > 0.0, "the rows act");
+    assert!(
+        many < 1.5 * few,
+        "impulses {few} after 30 sweeps, {many} after 3000"
+    );
+    assert!(
+        v_few.abs() < 1.0 && v_many.abs() < 1.0,
+        "{v_few} {v_many} rad/s"
+    );
 }
