@@ -448,3 +448,34 @@ fn a_body_faster_than_the_files_cap_is_a_blowup_not_an_episode() {
     assert!(fastest <= 20.0, "a torso at {fastest} m/s got through");
     assert_eq!(run(&uncapped).0, 0, "without the cap nothing is a blow-up");
 }
+
+#[test]
+fn a_model_the_articulated_engine_cannot_step_is_refused_with_its_line() {
+    // The ant's torso, free joint and all, hung under a welded body: rapier takes it, the
+    // articulated engine (free joints only at the top of a tree) refuses it, naming the joint.
+    let xml = include_str!("../../models/ant.xml")
+        .replacen(
+            "<body name=\"torso\" pos=\"0 0 0.75\">",
+            "<body name=\"mount\" pos=\"0 0 0\">\n<body name=\"torso\" pos=\"0 0 0.75\">",
+            1,
+        )
+        .replacen("</worldbody>", "</body>\n</worldbody>", 1);
+    let text = include_str!("../../models/ant.toml").replacen(
+        "model = \"ant.xml\"",
+        "model = \"ant.xml\"\nphysics = \"articulated\"",
+        1,
+    );
+    let e =
+        super::tests_one::parse_with_model(&text, Path::new("ant.toml"), &xml, &super::mjcf::disk)
+            .err()
+            .expect("refused");
+    assert_eq!(e.file, "ant.xml", "{e}");
+    assert!(
+        e.message
+            .contains("the articulated engine cannot step this model")
+            && e.message.contains("joint `root`"),
+        "{e}"
+    );
+    let want = xml[..xml.find("<freejoint").unwrap()].matches('\n').count() as u32 + 1;
+    assert_eq!(e.line, want, "{e}");
+}
