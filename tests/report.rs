@@ -136,6 +136,22 @@ fn a_comparisons_report_has_bands_per_mode_and_the_table() {
     // One curve per mode but the human reference, over the two runs' loop iterations.
     assert!(corr.contains("sdkre (n = 2)"), "{corr}");
     assert!(!corr.contains("human (n ="), "{corr}");
+    // `-o` naming a page writes that file, with the plots beside it, not a directory.
+    let page = d.path().join("pages").join("cmp.html");
+    let o = ok(&[
+        "report",
+        out.to_str().unwrap(),
+        "-o",
+        page.to_str().unwrap(),
+    ]);
+    assert!(page.is_file(), "{}", o.stdout);
+    assert!(o.stdout.contains("cmp.html"), "{}", o.stdout);
+    assert_eq!(
+        std::fs::read_to_string(&page).unwrap(),
+        html,
+        "the same page as in a directory"
+    );
+    assert!(d.path().join("pages").join("retrain.svg").is_file());
 }
 
 #[test]

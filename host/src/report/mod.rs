@@ -140,8 +140,27 @@ pub fn of_dir(dir: &Path) -> Result<Report, ReportError> {
     }
 }
 
-/// Writes `report.html` and every plot as `.svg` and `.png` into `out`.
+/// Writes the page and every plot as `.svg` and `.png`: into the directory `out` (the page as
+/// `report.html`), or, when `out` names an `.html` file, the page there and the plots beside it.
 pub fn write(report: &Report, out: &Path) -> Result<Written, ReportError> {
+    let is_page = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("html") || e.eq_ignore_ascii_case("htm"));
+    let (out, html) = if is_page {
+        let dir = match out.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        (dir, out.to_path_buf())
+    } else {
+        (out, out.join("report.html"))
+    };
+    if html.is_dir() {
+        return Err(ReportError::Input(format!(
+            "{} is a directory: name a page (`.html`) that is not one, or a directory without              the extension",
+            html.display()
+        )));
+    }
     std::fs::create_dir_all(out).map_err(|e| ReportError::Io(format!("{}: {e}", out.display())))?;
     plot::ensure_font()?;
     let mut plots = Vec::new();
@@ -161,7 +180,6 @@ pub fn write(report: &Report, out: &Path) -> Result<Written, ReportError> {
         plots.push(sp);
         plots.push(pp);
     }
-    let html = out.join("report.html");
     let page = html::page(report, &inline);
     crate::util::atomic::write(&html, page.as_bytes())
         .map_err(|e| ReportError::Io(format!("{}: {e}", html.display())))?;

@@ -50,9 +50,16 @@ fn abs(p: &Path) -> String {
         .to_string()
 }
 
-/// The last `n` lines of a file, as a message suffix.
+/// The last `n` lines of a file (within its last 64 KiB), as a message suffix.
 fn tail(path: &Path, n: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
+    use std::io::{Read, Seek, SeekFrom};
+    let mut bytes = Vec::new();
+    if let Ok(mut f) = std::fs::File::open(path) {
+        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+        let _ = f.seek(SeekFrom::Start(len.saturating_sub(64 << 10)));
+        let _ = f.take(64 << 10).read_to_end(&mut bytes);
+    }
+    let text = String::from_utf8_lossy(&bytes);
     let lines: Vec<&str> = text.lines().collect();
     if lines.is_empty() {
         return format!("; {} is empty", path.display());
@@ -160,17 +167,26 @@ impl CommandRun<'_> {
                 ),
             ));
         }
-        let text = std::fs::read_to_string(&log).map_err(|_| {
-            fail(
-                "trainer-log",
-                format!(
-                    "the trainer command exited without writing {} (write it with \
-                     sdkre.TrainingLog){}",
-                    log.display(),
-                    tail(&err_path, 10)
-                ),
-            )
-        })?;
+        let text = match read_log(&log) {
+            Ok(text) => text,
+            Err(LogRead::Missing) => {
+                return Err(fail(
+                    "trainer-log",
+                    format!(
+                        "the trainer command exited without writing {} (write it with \
+                         sdkre.TrainingLog){}",
+                        log.display(),
+                        tail(&err_path, 10)
+                    ),
+                ));
+            }
+            Err(LogRead::Bad(m)) => {
+                return Err(fail(
+                    "trainer-log",
+                    format!("{}: {m}{}", log.display(), tail(&err_path, 10)),
+                ));
+            }
+        };
         check_rows(&text, self.units).map_err(|m| {
             fail(
                 "trainer-log",
@@ -178,6 +194,52 @@ impl CommandRun<'_> {
             )
         })
     }
+}
+
+/// The longest line a trainer's log may have: a row is a few hundred bytes, and a longer line
+/// is refused before more of it than this is held in memory.
+pub const MAX_LOG_LINE: usize = 1 << 20;
+
+/// Why a trainer's log could not be read.
+#[derive(Debug)]
+enum LogRead {
+    /// There is no file (or it cannot be opened).
+    Missing,
+    /// It cannot be read as text of bounded lines.
+    Bad(String),
+}
+
+/// A trainer's log as text, read line by line with no line longer than [`MAX_LOG_LINE`].
+fn read_log(path: &Path) -> Result<String, LogRead> {
+    let f = std::fs::File::open(path).map_err(|_| LogRead::Missing)?;
+    read_lines(std::io::BufReader::new(f), MAX_LOG_LINE)
+}
+
+fn read_lines(mut r: impl std::io::BufRead, cap: usize) -> Result<String, LogRead> {
+    use std::io::{BufRead, Read};
+    let mut text = String::new();
+    let mut line = Vec::new();
+    for n in 1.. {
+        line.clear();
+        let got = (&mut r)
+            .take(cap as u64 + 1)
+            .read_until(b'\n', &mut line)
+            .map_err(|e| LogRead::Bad(format!("cannot read line {n}: {e}")))?;
+        if got == 0 {
+            break;
+        }
+        let body = line.strip_suffix(b"\n").unwrap_or(&line);
+        if body.len() > cap {
+            return Err(LogRead::Bad(format!(
+                "line {n} is longer than {cap} bytes, the most a training-log row may be"
+            )));
+        }
+        let body = std::str::from_utf8(body)
+            .map_err(|_| LogRead::Bad(format!("line {n} is not UTF-8 text")))?;
+        text.push_str(body);
+        text.push('\n');
+    }
+    Ok(text)
 }
 
 /// The rows of a trainer's log, each checked: the keys of a training-log row, finite numbers,
@@ -246,6 +308,22 @@ mod tests {
     const GOOD: &str = r#"{"iteration":1,"env_steps":100,"tps":1.5,"total_reward":0.2,"units":{"a":0.1,"b":0.1}}
 {"iteration":2,"env_steps":200,"tps":2.5,"total_reward":0.3,"units":{"a":0.2,"b":0.1},"extra":"kept out"}
 "#;
+
+    #[test]
+    fn a_line_past_the_cap_is_refused_with_its_number() {
+        let long = format!("{GOOD}{}\n", "x".repeat(5000));
+        match read_lines(long.as_bytes(), 4096) {
+            Err(LogRead::Bad(m)) => assert!(m.contains("line 3 is longer than 4096 bytes"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+        // Lines within the cap, the last without its newline, read back whole.
+        let text = read_lines(GOOD.trim_end().as_bytes(), 4096).unwrap();
+        assert_eq!(text, GOOD);
+        assert!(matches!(
+            read_log(Path::new("/no/such/log.jsonl")),
+            Err(LogRead::Missing)
+        ));
+    }
 
     #[test]
     fn good_rows_are_read_in_order() {

@@ -11,7 +11,8 @@ use super::common::{Failure, Outcome};
 pub struct ReportArgs {
     /// An evolve run directory or a comparison directory.
     dir: PathBuf,
-    /// Output directory (default: DIR/report).
+    /// Where to write: a directory (the page as `report.html`, the plots beside it; default
+    /// DIR/report), or a page's path ending in `.html` (the plots beside it).
     #[arg(short, long)]
     out: Option<PathBuf>,
 }
