@@ -28,6 +28,8 @@ pub struct Trainer {
     pub timeout_secs: u64,
     /// Where it runs: the task file's directory, absolute.
     pub dir: PathBuf,
+    /// What `{python}` becomes: the file's interpreter ([`crate::file::python`]).
+    pub python: String,
 }
 
 /// A task ready to be built: its spec, what its file says besides, and how to make batches.
@@ -119,6 +121,15 @@ impl TaskDef {
                 command: t.command.clone(),
                 timeout_secs: t.timeout_secs,
                 dir: crate::file::dir_of(path),
+                python: crate::file::python(
+                    path,
+                    match &maker {
+                        Maker::Gym(g) => {
+                            g.file.gymnasium.as_ref().and_then(|g| g.python.as_deref())
+                        }
+                        _ => None,
+                    },
+                ),
             }),
             maker,
         }

@@ -83,7 +83,7 @@ impl CommandRun<'_> {
     /// The command with its placeholders replaced.
     pub fn argv(&self) -> Vec<String> {
         let (reward, out, task) = (abs(self.reward), abs(self.out), abs(Path::new(self.task)));
-        let python = std::env::var("SDKRE_PYTHON").unwrap_or_else(|_| "python3".into());
+        let python = &self.trainer.python;
         self.trainer
             .command
             .iter()
@@ -93,7 +93,7 @@ impl CommandRun<'_> {
                     .replace("{steps}", &self.steps.to_string())
                     .replace("{seed}", &self.seed.to_string())
                     .replace("{task}", &task)
-                    .replace("{python}", &python)
+                    .replace("{python}", python)
             })
             .collect()
     }

@@ -60,8 +60,9 @@ pub struct OfflineUnit {
 pub struct TrainerTable {
     /// The program and its arguments; `{reward}` (the component, `.wasm`), `{out}` (the
     /// directory the log goes to), `{steps}` (the env-step budget), `{seed}`, `{task}` (this
-    /// file) and `{python}` (`SDKRE_PYTHON`, else `python3`) are replaced in every argument. Run
-    /// from this file's directory.
+    /// file) and `{python}` (`SDKRE_PYTHON`, else the file's `[gymnasium] python`, else
+    /// `python3`: the interpreter its environment's workers use) are replaced in every
+    /// argument. Run from this file's directory.
     pub command: Vec<String>,
     /// Seconds after which the command is stopped and the candidate fails (default one hour).
     #[serde(default = "hour")]

@@ -140,6 +140,26 @@ pub fn read(path: &Path) -> Result<String, TaskFileError> {
     })
 }
 
+/// The Python interpreter of the task file at `path` (its environment's workers and its
+/// trainer's `{python}` alike): `SDKRE_PYTHON`, else the file's `python` (`named`; a path
+/// relative to the file when it has a `/`), else `python3`.
+pub fn python(path: &Path, named: Option<&str>) -> String {
+    choose_python(std::env::var_os("SDKRE_PYTHON"), path, named)
+}
+
+fn choose_python(env: Option<std::ffi::OsString>, path: &Path, named: Option<&str>) -> String {
+    if let Some(p) = env {
+        return p.to_string_lossy().into_owned();
+    }
+    match named {
+        Some(p) if p.contains('/') && !Path::new(p).is_absolute() => {
+            dir_of(path).join(p).display().to_string()
+        }
+        Some(p) => p.to_string(),
+        None => "python3".into(),
+    }
+}
+
 /// The directory a task file's relative paths and its `[trainer]` command start from: its own,
 /// absolute (a bare file name is in the current directory).
 pub fn dir_of(path: &Path) -> PathBuf {
@@ -153,6 +173,24 @@ pub fn dir_of(path: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_rule_chooses_the_interpreter() {
+        let here = std::env::current_dir().unwrap();
+        let file = here.join("t.toml");
+        let choose = |env: Option<&str>, named| choose_python(env.map(Into::into), &file, named);
+        assert_eq!(
+            choose(Some("/x/python"), Some("venv/bin/python")),
+            "/x/python"
+        );
+        assert_eq!(
+            choose(None, Some("venv/bin/python")),
+            here.join("venv/bin/python").display().to_string()
+        );
+        assert_eq!(choose(None, Some("python3.12")), "python3.12");
+        assert_eq!(choose(None, Some("/opt/py")), "/opt/py");
+        assert_eq!(choose(None, None), "python3");
+    }
 
     #[test]
     fn a_file_names_one_simulator_and_errors_keep_their_lines() {

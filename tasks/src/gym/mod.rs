@@ -14,8 +14,6 @@
 pub mod file;
 pub mod worker;
 
-use std::path::Path;
-
 use rand::Rng;
 
 pub use file::{GymDef, GymFile};
@@ -25,19 +23,14 @@ use crate::backend::{Backend, EnvRng};
 use crate::frame::Frame;
 use crate::{Task, TaskError};
 
-/// The interpreter a task file's environment runs in: `SDKRE_PYTHON`, else the file's
-/// `python` (a path relative to the file when it has a `/`), else `python3`.
+/// The interpreter a task file's environment runs in ([`crate::file::python`]).
 pub fn python_of(def: &GymDef) -> String {
-    if let Some(p) = std::env::var_os("SDKRE_PYTHON") {
-        return p.to_string_lossy().into_owned();
-    }
-    match def.file.gymnasium.as_ref().and_then(|g| g.python.as_ref()) {
-        Some(p) if p.contains('/') && !Path::new(p).is_absolute() => {
-            crate::file::dir_of(&def.path).join(p).display().to_string()
-        }
-        Some(p) => p.clone(),
-        None => "python3".into(),
-    }
+    let named = def
+        .file
+        .gymnasium
+        .as_ref()
+        .and_then(|g| g.python.as_deref());
+    crate::file::python(&def.path, named)
 }
 
 fn config(def: &GymDef, envs: usize) -> Result<serde_json::Value, TaskError> {
