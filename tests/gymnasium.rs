@@ -304,6 +304,25 @@ fn a_file_that_does_not_match_its_environment_is_refused_before_training() {
         "{}",
         o.stderr
     );
+    // Infinite action bounds (JSON has no infinities: the worker sends null) are the README's
+    // rule, not a protocol error.
+    let o = gym(&[
+        "train",
+        "--task",
+        &file("tests/gymnasium/toy-unbounded.toml"),
+        "--reward",
+        &file("tests/gymnasium/toy-reward.rs"),
+        "--out",
+        d.path().join("unbounded").to_str().unwrap(),
+    ]);
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("error[task]")
+            && o.stderr.contains("action 0's bounds are [-inf, inf]")
+            && o.stderr.contains("RescaleAction"),
+        "{}",
+        o.stderr
+    );
 }
 
 #[test]

@@ -14,6 +14,7 @@ from gymnasium import spaces
 class Toy(gym.Env):
     def __init__(self, obs_size=4, fail_at=None, act_high=2.0):
         self.observation_space = spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
+        act_high = float(act_high)  # "inf" from a task file gives an unbounded space
         self.action_space = spaces.Box(-act_high, act_high, (1,), np.float32)
         self.obs_size = obs_size
         self.fail_at = fail_at

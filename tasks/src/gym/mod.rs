@@ -74,13 +74,14 @@ fn check(def: &GymDef, w: &Worker) -> Result<(), String> {
         ));
     }
     for (k, (lo, hi)) in h.act_low.iter().zip(&h.act_high).enumerate() {
-        let show = |v: &Option<f64>| v.map_or("an infinity".to_string(), |x| x.to_string());
+        // An infinite bound arrives as `null`; below it is -inf, above +inf.
+        let show = |v: &Option<f64>, inf: &str| v.map_or(inf.to_string(), |x| x.to_string());
         if !matches!((lo, hi), (Some(lo), Some(hi)) if lo < hi) {
             return Err(format!(
                 "action {k}'s bounds are [{}, {}]: sdkre scales actions from [-1, 1] to \
                  finite bounds (wrap the environment in gymnasium.wrappers.RescaleAction)",
-                show(lo),
-                show(hi)
+                show(lo, "-inf"),
+                show(hi, "inf")
             ));
         }
     }
