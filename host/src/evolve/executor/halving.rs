@@ -13,7 +13,7 @@
 //! stopped keep their results, the ones going on continue from their checkpoints (with fresh
 //! episodes, as any resumed training).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
@@ -35,8 +35,41 @@ pub struct Rungs {
     pub until: Vec<u64>,
     /// The candidates going on after the last rung finished.
     pub alive: Vec<u32>,
-    /// Each rung's TPS of every candidate that trained to it: (rung, candidate, TPS).
-    pub tps: Vec<(usize, u32, f64)>,
+    /// Each rung's TPS of every candidate that trained to it: (rung, candidate, TPS; `None`
+    /// when its training wrote no row).
+    pub tps: Vec<(usize, u32, Option<f64>)>,
+}
+
+impl Rungs {
+    /// The record of iteration `i` in `file`, or a fresh one for the schedule `until`; a
+    /// record written for another schedule is refused (its rungs' TPS would not compare).
+    pub(super) fn load(file: &Path, until: &[u64], alive: Vec<u32>) -> Result<Rungs, EvolveError> {
+        match read_json::<Rungs>(file)? {
+            Some(r) if r.until != until => Err(EvolveError::Config(format!(
+                "{}: its rungs train to {:?} iterations, this run's [search] and [train] to \
+                 {until:?}: resume with the settings the run began with",
+                file.display(),
+                r.until
+            ))),
+            Some(r) => Ok(r),
+            None => Ok(Rungs {
+                done: 0,
+                until: until.to_vec(),
+                alive,
+                tps: Vec::new(),
+            }),
+        }
+    }
+}
+
+/// A rung's order: the best TPS first, a candidate without one last, ties by the lower
+/// candidate index (the same on every executor).
+pub(super) fn rung_order(a: (u32, Option<f64>), b: (u32, Option<f64>)) -> std::cmp::Ordering {
+    let key = |t: Option<f64>| t.unwrap_or(f64::NEG_INFINITY);
+    key(b.1)
+        .total_cmp(&key(a.1))
+        .then(a.1.is_none().cmp(&b.1.is_none()))
+        .then(a.0.cmp(&b.0))
 }
 
 /// A candidate in training.
@@ -117,12 +150,7 @@ impl Run {
         let search = &self.config.search;
         let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
         let until = search.rung_iterations(self.config.train.iterations());
-        let mut rungs: Rungs = read_json(&rungs_file)?.unwrap_or(Rungs {
-            done: 0,
-            until: until.clone(),
-            alive: Vec::new(),
-            tps: Vec::new(),
-        });
+        let mut rungs = Rungs::load(&rungs_file, &until, Vec::new())?;
         let resuming = rungs.done > 0;
         // Decouple, compile and load every candidate, and start (or resume) its training.
         let begun = in_parallel(jobs, work, |(j, w)| {
@@ -213,17 +241,12 @@ impl Run {
                     }
                 }
             }
-            let tps = |l: &Live| {
-                l.session
-                    .log()
-                    .last()
-                    .map_or(f64::NEG_INFINITY, |row| row.tps)
-            };
+            let tps = |l: &Live| l.session.log().last().map(|row| row.tps);
             for l in &trained {
                 rungs.tps.push((r + 1, l.j, tps(l)));
             }
-            // The best by TPS go on (ties: the lower candidate index); at the last rung all end.
-            trained.sort_by(|a, b| tps(b).total_cmp(&tps(a)).then(a.j.cmp(&b.j)));
+            // The best by TPS go on; at the last rung all end.
+            trained.sort_by(|a, b| rung_order((a.j, tps(a)), (b.j, tps(b))));
             let last = r + 1 == until.len();
             let kept = if last { 0 } else { search.kept(trained.len()) };
             let stopped = trained.split_off(kept.min(trained.len()));
@@ -245,5 +268,53 @@ impl Run {
         }
         out.sort_by_key(|(j, _)| *j);
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rung_ranks_by_tps_with_no_tps_last_and_ties_by_index() {
+        let mut v = [
+            (3, None),
+            (2, Some(1.0)),
+            (0, Some(5.0)),
+            (1, Some(1.0)),
+            (4, None),
+        ];
+        v.sort_by(|a, b| rung_order(*a, *b));
+        let order: Vec<u32> = v.iter().map(|(j, _)| *j).collect();
+        assert_eq!(order, [0, 1, 2, 3, 4]);
+        // A TPS of f64::MIN still ranks above none at all.
+        assert_eq!(
+            rung_order((1, Some(f64::MIN)), (0, None)),
+            std::cmp::Ordering::Less
+        );
+    }
+
+    #[test]
+    fn a_candidate_without_tps_reads_back_and_another_schedule_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let file = d.path().join("rungs.json");
+        let r = Rungs {
+            done: 1,
+            until: vec![2, 6],
+            alive: vec![0],
+            tps: vec![(1, 0, Some(3.5)), (1, 1, None)],
+        };
+        write_json(&file, &r).unwrap();
+        assert_eq!(Rungs::load(&file, &[2, 6], Vec::new()).unwrap(), r);
+        let e = Rungs::load(&file, &[3, 6], Vec::new()).unwrap_err();
+        assert!(
+            matches!(&e, EvolveError::Config(m) if m.contains("[2, 6]") && m.contains("[3, 6]")),
+            "{e}"
+        );
+        let fresh = Rungs::load(&d.path().join("none.json"), &[3, 6], vec![7]).unwrap();
+        assert_eq!(
+            (fresh.done, fresh.until, fresh.alive),
+            (0, vec![3, 6], vec![7])
+        );
     }
 }

@@ -12,7 +12,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Rungs, Work};
+use super::Work;
+use super::halving::{Rungs, rung_order};
 use crate::compiler::{Compiler, Target};
 use crate::evolve::candidate::error;
 use crate::evolve::dir::{cand_dir, io, iter_dir, read_json, read_result, write_json};
@@ -25,8 +26,8 @@ use crate::trainer::{RunFiles, Session};
 pub struct RungRecord {
     /// Iterations trained.
     pub until: u64,
-    /// The TPS of the last of them.
-    pub tps: f64,
+    /// The TPS of the last of them (`None`: its training wrote no row).
+    pub tps: Option<f64>,
 }
 
 /// The TPS candidate `j` reached at `to` iterations or beyond, when its rung job wrote it.
@@ -35,7 +36,7 @@ pub(super) fn reached(
     i: u32,
     j: u32,
     to: u64,
-) -> Result<Option<f64>, EvolveError> {
+) -> Result<Option<Option<f64>>, EvolveError> {
     let r: Option<RungRecord> = read_json(&cand_dir(dir, i, j).join("rung.json"))?;
     Ok(r.filter(|r| r.until >= to).map(|r| r.tps))
 }
@@ -57,12 +58,7 @@ impl Run {
         let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
         let until = search.rung_iterations(self.config.train.iterations());
         let all: Vec<u32> = work.iter().map(|(j, _)| *j).collect();
-        let mut rungs: Rungs = read_json(&rungs_file)?.unwrap_or(Rungs {
-            done: 0,
-            until: until.clone(),
-            alive: all.clone(),
-            tps: Vec::new(),
-        });
+        let mut rungs = Rungs::load(&rungs_file, &until, all.clone())?;
         let mut out: BTreeMap<u32, CandidateResult> = BTreeMap::new();
         // Stopped at an earlier rung (or failed there) before this process last stopped.
         for &j in all.iter().filter(|j| !rungs.alive.contains(j)) {
@@ -84,7 +80,7 @@ impl Run {
                     // The last rung's results, and the candidates that failed on the way.
                     Some(res) => {
                         if last && let Some(f) = res.fitness {
-                            rungs.tps.push((r + 1, j, f));
+                            rungs.tps.push((r + 1, j, Some(f)));
                         }
                         out.insert(j, res);
                     }
@@ -97,8 +93,8 @@ impl Run {
             for &(j, tps) in &trained {
                 rungs.tps.push((r + 1, j, tps));
             }
-            // The best by TPS go on (ties: the lower candidate index), as on the local executor.
-            trained.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+            // The best by TPS go on, as on the local executor.
+            trained.sort_by(|a, b| rung_order(*a, *b));
             let kept = if last { 0 } else { search.kept(trained.len()) };
             let stopped = trained.split_off(kept.min(trained.len()));
             for (j, _) in stopped {
@@ -211,7 +207,7 @@ impl Run {
             self.finish_candidate(&ready, &session.report(), &mut res);
             return self.end_candidate(&cdir, res, Ok(())).map(Some);
         }
-        let tps = session.log().last().map_or(f64::MIN, |r| r.tps);
+        let tps = session.log().last().map(|r| r.tps);
         write_json(&cdir.join("rung.json"), &RungRecord { until, tps })?;
         Ok(None)
     }
