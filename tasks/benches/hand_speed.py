@@ -10,8 +10,8 @@ substeps per 1/60 s control step), random actions, resets included, 1 thread.
 
 Both report env-steps per second at the 60 Hz control rate and simulated seconds per second.
 
-    /work/venv/bin/pip install mujoco gymnasium-robotics
-    /work/venv/bin/python tasks/benches/hand_speed.py [--envs 1,64] [--seconds 10]
+    python3 -m venv .venv && .venv/bin/pip install mujoco gymnasium-robotics
+    .venv/bin/python tasks/benches/hand_speed.py [--envs 1,64] [--seconds 10]
 """
 
 import argparse

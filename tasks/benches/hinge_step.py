@@ -11,9 +11,9 @@ target steps from 0 to 1 rad at t = 0; both simulators record the angle every co
 sdkre's side is `cargo run --release -p sdkre-tasks --example constant_action` on a task file
 written here; MuJoCo's is mujoco from PyPI (`mj_step`, default Euler integrator, timestep 1/120).
 
-    python3 -m venv /work/venv && /work/venv/bin/pip install mujoco
-    /work/venv/bin/python tasks/benches/hinge_step.py          # a table
-    /work/venv/bin/python tasks/benches/hinge_step.py --json   # the curves too
+    python3 -m venv .venv && .venv/bin/pip install mujoco
+    .venv/bin/python tasks/benches/hinge_step.py          # a table
+    .venv/bin/python tasks/benches/hinge_step.py --json   # the curves too
 """
 
 import argparse

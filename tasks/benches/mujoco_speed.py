@@ -6,10 +6,10 @@ report env-steps per second per core at 1, 64 and 1024 environments.
 
 Standalone: stdlib + gymnasium + numpy (mujoco comes with gymnasium[mujoco]).
 
-    python3 -m venv /work/venv-mujoco
-    /work/venv-mujoco/bin/pip install 'gymnasium[mujoco]'
-    /work/venv-mujoco/bin/python tasks/benches/mujoco_speed.py            # table
-    /work/venv-mujoco/bin/python tasks/benches/mujoco_speed.py --json     # JSON
+    python3 -m venv .venv
+    .venv/bin/pip install 'gymnasium[mujoco]'
+    .venv/bin/python tasks/benches/mujoco_speed.py            # table
+    .venv/bin/python tasks/benches/mujoco_speed.py --json     # JSON
     ... --steps 20000 --envs 1,64 --env-ids Ant-v5 --modes loop,sync,raw,rollout
 
 What is timed: only the step loop (env creation, the seeded first reset and a
@@ -63,8 +63,8 @@ except ImportError as exc:  # pragma: no cover - depends on the machine
     sys.stderr.write(
         f"mujoco_speed.py: missing dependency ({exc}).\n"
         "Install with:  pip install 'gymnasium[mujoco]'\n"
-        "(for example: python3 -m venv /work/venv-mujoco && "
-        "/work/venv-mujoco/bin/pip install 'gymnasium[mujoco]')\n")
+        "(for example: python3 -m venv .venv && "
+        "  .venv/bin/pip install 'gymnasium[mujoco]')\n")
     sys.exit(2)
 
 SEED = 12345

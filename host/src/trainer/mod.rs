@@ -2,11 +2,13 @@
 //! [`RewardFn`] (a sandboxed component or the native build of the same source), and writing the
 //! training log SD-KRE scores units from.
 //!
-//! The algorithm is the clipped-surrogate PPO of Schulman et al. with GAE, a Gaussian policy with
-//! a state-independent log-std, separate two-hidden-layer tanh MLPs for actor and critic,
-//! running-mean/std observation normalisation, return-based reward scaling, per-minibatch
-//! advantage normalisation, one global gradient-norm clip and a linearly annealed learning rate.
-//! Defaults follow the SD-KRE paper's Table 3.
+//! The algorithm is the clipped-surrogate PPO of Schulman et al. with GAE and a Gaussian policy
+//! with a state-independent log-std; running-mean/std observation normalisation, return-based
+//! reward scaling, per-minibatch advantage normalisation and one global gradient-norm clip.
+//! The defaults follow the SD-KRE paper's Table 3 (separate tanh MLPs for actor and critic, a
+//! linearly annealed learning rate); a task's `[train.ppo]` table can choose rl_games' features
+//! instead (`config.rs`: ELU, one shared trunk, the KL-adaptive rate, value normalisation,
+//! value clipping, the bounds loss).
 //!
 //! One iteration, as [`train`] reads: collect a rollout (`rollout.rs`) → advantages (`gae.rs`)
 //! → minibatch epochs (`update.rs`) → a log row (`log.rs`, and TensorBoard's event files in
