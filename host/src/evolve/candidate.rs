@@ -9,7 +9,7 @@ use std::time::Instant;
 use super::dir::{cand_dir, write_bytes, write_json};
 use super::propose::{Reply, ReplyText};
 use super::{
-    CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, StageTimes,
+    CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, Stage, StageTimes,
 };
 use crate::compiler::normalize::{Context, KnownUnit, Normalized, normalize};
 use crate::compiler::{Compiler, Target};
@@ -42,7 +42,7 @@ pub fn source_of(
     let code = crate::compiler::unwrap::extract_code(&reply.text).map_err(|e| {
         if reply.truncated {
             error(
-                "extract",
+                Stage::Extract,
                 "llm",
                 format!(
                     "the reply was truncated at the token limit before its code block closed ({e}); \
@@ -50,7 +50,7 @@ pub fn source_of(
                 ),
             )
         } else {
-            error("extract", "extract", e)
+            error(Stage::Extract, "extract", e)
         }
     })?;
     let known: Vec<KnownUnit<'_>> = shown
@@ -107,13 +107,13 @@ pub fn build_reply(
     Ok(Built {
         code,
         edits,
-        result: result.map_err(|e| error("compile", e.category(), e)),
+        result: result.map_err(|e| error(Stage::Compile, e.category(), e)),
     })
 }
 
-pub(super) fn error(stage: &str, category: &str, message: impl ToString) -> CandidateError {
+pub(super) fn error(stage: Stage, category: &str, message: impl ToString) -> CandidateError {
     CandidateError {
-        stage: stage.into(),
+        stage,
         category: category.into(),
         message: message.to_string(),
     }
@@ -190,8 +190,7 @@ impl Run {
         outcome: Result<(), CandidateError>,
     ) -> Result<CandidateResult, EvolveError> {
         if let Err(e) = outcome {
-            if (e.stage == "train" && e.category == "interrupted") || crate::util::stop::requested()
-            {
+            if e.interrupted() || crate::util::stop::requested() {
                 return Err(EvolveError::Interrupted);
             }
             res.error = Some(e);
@@ -235,7 +234,7 @@ impl Run {
                     decoupled: None,
                     reward: o.into_fn(),
                 })
-                .map_err(|e| error("load", e.category(), e)));
+                .map_err(|e| error(Stage::Load, e.category(), e)));
         }
         let t = Instant::now();
         let built = match build_reply(reply, shown, target, compiler) {
@@ -261,7 +260,7 @@ impl Run {
                 Ok(d) => Some(d),
                 Err(e) => {
                     res.warnings.push(error(
-                        "decouple",
+                        Stage::Decouple,
                         "decouple",
                         format!("the reward trains, but none of its units can be scored: {e}"),
                     ));
@@ -283,7 +282,7 @@ impl Run {
                 decoupled,
                 reward: Box::new(plugin.instance()),
             })
-            .map_err(|e| error("load", e.category(), e)))
+            .map_err(|e| error(Stage::Load, e.category(), e)))
     }
 
     /// Train PPO on the reward, take the fitness from the log, and score the units.
@@ -316,7 +315,7 @@ impl Run {
             }
             .run();
             res.times.train += t.elapsed().as_secs_f64();
-            let rows = rows.map_err(|e| error("train", e.category(), e))?;
+            let rows = rows.map_err(|e| error(Stage::Train, e.category(), e))?;
             self.finish_rows(&ready, rows, 0, res);
             return Ok(());
         }
@@ -342,7 +341,7 @@ impl Run {
             },
         );
         res.times.train += t.elapsed().as_secs_f64();
-        let report = trained.map_err(|e| error("train", e.category(), e))?;
+        let report = trained.map_err(|e| error(Stage::Train, e.category(), e))?;
         self.finish_candidate(&ready, &report, res);
         Ok(())
     }
@@ -385,7 +384,7 @@ impl Run {
     ) {
         if retries > 0 {
             res.warnings.push(error(
-                "train",
+                Stage::Train,
                 "timeout",
                 format!(
                     "{retries} reward call(s) ran past the wall-clock limit and succeeded when run \

@@ -59,8 +59,8 @@ pub use dir::EvolveError;
 pub use executor::{ExecutorConfig, ExecutorKind, Work};
 pub use propose::ReplyText;
 pub use records::{
-    CandidateError, CandidateResult, Event, IterationRecord, PromptFile, ReplyMeta, ScoredUnit,
-    StageTimes, Summary,
+    CandidateError, CandidateResult, Event, INTERRUPTED, IterationRecord, PromptFile, ReplyMeta,
+    ScoredUnit, Stage, StageTimes, Summary,
 };
 
 /// A run in its directory, holding the directory's lock ([`lock`]) while it exists.
@@ -331,7 +331,7 @@ impl Run {
 fn every_proposal_failed(results: &[CandidateResult]) -> Option<&CandidateError> {
     let all = results
         .iter()
-        .all(|r| r.error.as_ref().is_some_and(|e| e.stage == "propose"));
+        .all(|r| r.error.as_ref().is_some_and(|e| e.stage == Stage::Propose));
     if all {
         results.first().and_then(|r| r.error.as_ref())
     } else {

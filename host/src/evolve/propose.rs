@@ -3,7 +3,7 @@
 //! twice; in human mode the "reply" is the baseline reward itself.
 
 use super::dir::{cand_dir, read_json, read_text, write_bytes, write_json};
-use super::{CandidateError, EvolveError, Mode, PromptFile, ReplyMeta, Run};
+use super::{CandidateError, EvolveError, Mode, PromptFile, ReplyMeta, Run, Stage};
 use crate::proposers::{Proposal, ProposeError, Proposer, Request};
 
 /// A reply as the candidate stages see it.
@@ -103,7 +103,7 @@ impl Run {
                 })
             }
             Err(e) => Err(CandidateError {
-                stage: "propose".into(),
+                stage: Stage::Propose,
                 category: e.category.clone(),
                 message: e.message,
             }),

@@ -45,15 +45,66 @@ impl StageTimes {
     }
 }
 
+/// The stage of a candidate's life that failed (written in snake case in `result.json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// The proposer gave no reply.
+    Propose,
+    /// No code could be taken from the reply.
+    Extract,
+    /// The reward's units could not be found.
+    Decouple,
+    /// The code did not compile.
+    Compile,
+    /// The component did not load or does not fit the task.
+    Load,
+    /// Training failed.
+    Train,
+    /// The executor (a Slurm job) lost the candidate.
+    Executor,
+}
+
+impl Stage {
+    /// The name `result.json` and the CLI use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Propose => "propose",
+            Stage::Extract => "extract",
+            Stage::Decouple => "decouple",
+            Stage::Compile => "compile",
+            Stage::Load => "load",
+            Stage::Train => "train",
+            Stage::Executor => "executor",
+        }
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The category of a training stopped on request (SIGINT, or a stop file).
+pub const INTERRUPTED: &str = "interrupted";
+
 /// A failed candidate's error.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CandidateError {
-    /// Stage that failed: `propose`, `extract`, `decouple`, `compile`, `load`, `train`.
-    pub stage: String,
+    /// Stage that failed.
+    pub stage: Stage,
     /// Category (`validate`, `compile`, `fuel`, `panic`, ...).
     pub category: String,
     /// The message, as fed back to the proposer.
     pub message: String,
+}
+
+impl CandidateError {
+    /// Whether training was stopped on request (nothing wrong with the candidate).
+    pub fn interrupted(&self) -> bool {
+        self.stage == Stage::Train && self.category == INTERRUPTED
+    }
 }
 
 /// A unit of a trained candidate with its scores.
@@ -235,4 +286,33 @@ pub struct PromptFile {
     /// The prompt's estimated size in tokens.
     #[serde(default)]
     pub estimated_tokens: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_are_written_by_their_names_and_read_back() {
+        for (stage, name) in [
+            (Stage::Propose, "propose"),
+            (Stage::Extract, "extract"),
+            (Stage::Decouple, "decouple"),
+            (Stage::Compile, "compile"),
+            (Stage::Load, "load"),
+            (Stage::Train, "train"),
+            (Stage::Executor, "executor"),
+        ] {
+            let e = CandidateError {
+                stage,
+                category: INTERRUPTED.into(),
+                message: "m".into(),
+            };
+            let json = serde_json::to_string(&e).unwrap();
+            assert!(json.contains(&format!("\"stage\":\"{name}\"")), "{json}");
+            assert_eq!(stage.to_string(), name);
+            assert_eq!(serde_json::from_str::<CandidateError>(&json).unwrap(), e);
+            assert_eq!(e.interrupted(), stage == Stage::Train);
+        }
+    }
 }

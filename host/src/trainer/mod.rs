@@ -100,7 +100,7 @@ impl TrainError {
             TrainError::Config(_) => "config",
             TrainError::Diverged { .. } => "diverged",
             TrainError::Io(_) => "io",
-            TrainError::Interrupted { .. } => "interrupted",
+            TrainError::Interrupted { .. } => crate::evolve::INTERRUPTED,
             TrainError::Trainer { category, .. } => category,
         }
     }

@@ -22,7 +22,7 @@ use super::Work;
 use crate::compiler::{Compiler, Target};
 use crate::evolve::candidate::{Ready, error};
 use crate::evolve::dir::{cand_dir, iter_dir, read_json, write_json};
-use crate::evolve::{CandidateError, CandidateResult, Event, EvolveError, PromptFile, Run};
+use crate::evolve::{CandidateError, CandidateResult, Event, EvolveError, PromptFile, Run, Stage};
 use crate::sandbox::Sandbox;
 use crate::trainer::{RunFiles, Session, TrainError};
 
@@ -105,7 +105,7 @@ fn in_parallel<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R 
 }
 
 fn train_error(e: TrainError) -> CandidateError {
-    error("train", e.category(), e)
+    error(Stage::Train, e.category(), e)
 }
 
 impl Run {
@@ -233,7 +233,7 @@ impl Run {
             for (l, outcome) in advanced {
                 match outcome {
                     Ok(()) => trained.push(l),
-                    Err(e) if e.category == "interrupted" => return Err(EvolveError::Interrupted),
+                    Err(e) if e.interrupted() => return Err(EvolveError::Interrupted),
                     Err(e) => {
                         let res = self.end_candidate(&l.cdir, l.res, Err(e))?;
                         events(Event::Candidate(&res));

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use super::Work;
 use crate::evolve::candidate::error;
 use crate::evolve::dir::{cand_dir, io, read_json, read_result, write_bytes, write_json};
-use crate::evolve::{CandidateResult, Event, EvolveError, Run, StageTimes};
+use crate::evolve::{CandidateResult, Event, EvolveError, Run, Stage, StageTimes};
 
 /// `cand_MM/slurm.json`: the candidate's job.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -388,7 +388,7 @@ impl Run {
             index: j,
             fitness: None,
             best_tps: None,
-            error: Some(error("executor", "executor", msg)),
+            error: Some(error(Stage::Executor, "executor", msg)),
             units: Vec::new(),
             decouple_stage: 0,
             env_steps: 0,

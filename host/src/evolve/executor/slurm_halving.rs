@@ -17,7 +17,7 @@ use super::halving::{Rungs, rung_order};
 use crate::compiler::{Compiler, Target};
 use crate::evolve::candidate::error;
 use crate::evolve::dir::{cand_dir, io, iter_dir, read_json, read_result, write_json};
-use crate::evolve::{CandidateResult, Event, EvolveError, PromptFile, Run};
+use crate::evolve::{CandidateResult, Event, EvolveError, PromptFile, Run, Stage};
 use crate::sandbox::Sandbox;
 use crate::trainer::{RunFiles, Session};
 
@@ -199,7 +199,7 @@ impl Run {
         let session = match trained {
             Ok(s) => s,
             Err(e) => {
-                let e = error("train", e.category(), e);
+                let e = error(Stage::Train, e.category(), e);
                 return self.end_candidate(&cdir, res, Err(e)).map(Some);
             }
         };
