@@ -109,6 +109,34 @@ impl Reading {
 
     /// Writes the field's values into `out` (`width` of them).
     pub fn read<P: Physics>(&self, c: &Context<'_, P>, out: &mut [f32]) {
+        match self.source {
+            Source::Height
+            | Source::Position
+            | Source::Rotation
+            | Source::LinVel
+            | Source::LinVelLocal
+            | Source::AngVel
+            | Source::AngVelLocal
+            | Source::Yaw
+            | Source::Pitch
+            | Source::Roll
+            | Source::UpProj
+            | Source::HeadingProj
+            | Source::AngleToTarget
+            | Source::ToTarget => self.read_body(c, out),
+            Source::Progress
+            | Source::JointPos
+            | Source::JointPosUnit
+            | Source::JointVel
+            | Source::JointTorque
+            | Source::LastAction
+            | Source::JointTarget => self.read_control(c, out),
+            _ => self.read_world(c, out),
+        }
+    }
+
+    /// A body's pose and motion, and the walker's heading and target.
+    fn read_body<P: Physics>(&self, c: &Context<'_, P>, out: &mut [f32]) {
         let pose = c.phys.body_pose(c.env, self.body);
         let (linvel, angvel) = c.phys.body_velocity(c.env, self.body);
         let p = pose.translation;
@@ -175,6 +203,14 @@ impl Reading {
                     put(k, d[k]);
                 }
             }
+            _ => unreachable!("a body field"),
+        }
+    }
+
+    /// Joints, torques, actions, drive targets and the walker's progress.
+    fn read_control<P: Physics>(&self, c: &Context<'_, P>, out: &mut [f32]) {
+        let mut put = |i: usize, v: f32| out[i] = v * self.scale;
+        match self.source {
             Source::Progress => put(0, c.progress),
             Source::JointPos | Source::JointPosUnit | Source::JointVel => {
                 for (k, &(j, range)) in self.hinges.iter().enumerate() {
@@ -200,6 +236,19 @@ impl Reading {
                     put(k, *a);
                 }
             }
+            Source::JointTarget => {
+                for (k, t) in c.targets.iter().enumerate() {
+                    put(k, *t);
+                }
+            }
+            _ => unreachable!("a control field"),
+        }
+    }
+
+    /// Sites, objects, the goal and contact wrenches.
+    fn read_world<P: Physics>(&self, c: &Context<'_, P>, out: &mut [f32]) {
+        let mut put = |i: usize, v: f32| out[i] = v * self.scale;
+        match self.source {
             Source::SitePosition | Source::RelativePosition | Source::ToGoal => {
                 let p = position_of(c, self.at.as_ref().expect("resolved"));
                 let v = match (self.source, &self.to) {
@@ -246,11 +295,6 @@ impl Reading {
                 }
             }
             Source::GoalRotation => out[..4].copy_from_slice(&quat(c.goal.1)),
-            Source::JointTarget => {
-                for (k, t) in c.targets.iter().enumerate() {
-                    put(k, *t);
-                }
-            }
             Source::ContactWrench => {
                 for (n, &body) in self.bodies.iter().enumerate() {
                     let (f, t) = contact_wrench(c, body);
@@ -260,6 +304,7 @@ impl Reading {
                     }
                 }
             }
+            _ => unreachable!("a world field"),
         }
     }
 }
