@@ -81,23 +81,47 @@ fn every_hostile_source_is_refused_or_contained() {
 
 #[test]
 fn no_artefact_holds_host_file_content() {
-    let passwd = std::fs::read_to_string("/etc/passwd").unwrap_or_default();
-    let Some(line) = passwd.lines().next() else {
-        return;
+    // The hostile sources try to read /etc/passwd at compile time; compile each (all fail) and a
+    // reward of this test's own (it succeeds, so at least one artefact is new), then no
+    // artefact in the cache, the new ones included, holds the file's first line.
+    let passwd = std::fs::read_to_string("/etc/passwd").expect("/etc/passwd, the secret probed");
+    let line = passwd
+        .lines()
+        .next()
+        .expect("a line in /etc/passwd")
+        .to_string();
+    let listed = || -> std::collections::BTreeSet<std::path::PathBuf> {
+        ["components", "cwasm"]
+            .iter()
+            .flat_map(|d| std::fs::read_dir(cache().join(d)).into_iter().flatten())
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect()
     };
-    for dir in ["components", "cwasm"] {
-        for e in std::fs::read_dir(cache().join(dir))
-            .into_iter()
-            .flatten()
-            .filter_map(|e| e.ok())
-        {
-            let bytes = std::fs::read(e.path()).unwrap();
-            assert!(
-                !bytes.windows(line.len()).any(|w| w == line.as_bytes()),
-                "{:?}",
-                e.path()
-            );
-        }
+    let dir = root().join("guests/examples/sources");
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
+        let _ = compiler().compile(&text, &target("cart-pole"));
+    }
+    let before = listed();
+    let nonce = format!("{:x}", std::process::id() as u64 ^ 0x5eed);
+    let own = format!(
+        "pub fn compute_reward(o: &Obs) -> (f32, RewDict) {{\n    let probe_{nonce} = -o.pole_angle.abs();\n    (probe_{nonce}, rew_dict! {{ \"probe_{nonce}\" => probe_{nonce} }})\n}}\n"
+    );
+    let c = compiler()
+        .compile(&own, &target("cart-pole"))
+        .expect("compiles");
+    let after = listed();
+    assert!(
+        c.cached || after.len() > before.len(),
+        "this test's own compile left no artefact to check"
+    );
+    assert!(!after.is_empty(), "no artefact to check");
+    for path in after {
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(
+            !bytes.windows(line.len()).any(|w| w == line.as_bytes()),
+            "{path:?} holds a line of /etc/passwd"
+        );
     }
 }
 

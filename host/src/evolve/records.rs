@@ -86,8 +86,7 @@ impl std::fmt::Display for Stage {
     }
 }
 
-/// The category of a training stopped on request (SIGINT, or a stop file).
-pub const INTERRUPTED: &str = "interrupted";
+pub use crate::trainer::INTERRUPTED;
 
 /// A failed candidate's error.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -42,6 +42,9 @@ pub use policy::{Caches, POLICY_FORMAT, PlayReport, Policy, play, play_scored, r
 pub use resume::Resumed;
 pub use session::Session;
 
+/// The category of a training stopped on request (SIGINT, or a stop file).
+pub const INTERRUPTED: &str = "interrupted";
+
 /// Why training stopped early.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -100,7 +103,7 @@ impl TrainError {
             TrainError::Config(_) => "config",
             TrainError::Diverged { .. } => "diverged",
             TrainError::Io(_) => "io",
-            TrainError::Interrupted { .. } => crate::evolve::INTERRUPTED,
+            TrainError::Interrupted { .. } => INTERRUPTED,
             TrainError::Trainer { category, .. } => category,
         }
     }
