@@ -121,15 +121,10 @@ impl TaskDef {
                 command: t.command.clone(),
                 timeout_secs: t.timeout_secs,
                 dir: crate::file::dir_of(path),
-                python: crate::file::python(
-                    path,
-                    match &maker {
-                        Maker::Gym(g) => {
-                            g.file.gymnasium.as_ref().and_then(|g| g.python.as_deref())
-                        }
-                        _ => None,
-                    },
-                ),
+                python: match &maker {
+                    Maker::Gym(g) => crate::gym::python_of(g),
+                    _ => crate::file::python(path, None),
+                },
             }),
             maker,
         }

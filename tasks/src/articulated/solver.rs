@@ -3,8 +3,8 @@
 //! row over the degrees of freedom with `M⁻¹·Jᵀ` through the tree-sparse factor; and projected
 //! Gauss–Seidel on the impulses, warm-started from the last step's, with a contact's two
 //! friction impulses solved together and kept in the cone `|λₜ| ≤ μ·λₙ` (projected on the
-//! disc), and contact normals and limits regularised as MuJoCo's are ([`SOFTNESS`]). The impulses then
-//! correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
+//! disc), and contact normals and limits regularised as MuJoCo's are ([`SOFTNESS`]). The
+//! impulses then correct the unconstrained velocities: `q̇⁺ = q̇ + M⁻¹·Jᵀ·λ`.
 //!
 //! A contact or limit that is apart by `dist` lets the velocity close at most `dist / dt`
 //! (speculative, so nothing passes in one step); one that penetrates is pushed out at a
@@ -139,13 +139,12 @@ impl Rows {
                 .extend((0..nv).filter(|k| jr[*k] != 0.0).map(|k| k as u32));
         }
         self.nz_adr.push(self.nz.len());
-        // Each row's own term of A, a little regularised so redundant rows (a box's four
-        // corners) stay solvable.
+        // Each row's own term of A and its regularisation (a little even where not soft, so
+        // redundant rows such as a box's four corners stay solvable).
         self.a.clear();
         self.reg.clear();
         for r in 0..n {
-            let (jr, xr) = (&self.j[r * nv..(r + 1) * nv], &self.x[r * nv..(r + 1) * nv]);
-            let d: f64 = jr.iter().zip(xr).map(|(a, b)| a * b).sum();
+            let d = dot(&self.j[r * nv..(r + 1) * nv], &self.x[r * nv..(r + 1) * nv]);
             let reg = match self.kind[r] {
                 RowKind::Normal | RowKind::Limit => SOFTNESS * d,
                 _ => 1e-6 * d,
@@ -158,11 +157,10 @@ impl Rows {
         let mut r = 0;
         while r < n {
             if matches!(self.kind[r], RowKind::Friction { .. }) {
-                let (jr, xs) = (
+                self.off[r] = dot(
                     &self.j[r * nv..(r + 1) * nv],
                     &self.x[(r + 1) * nv..(r + 2) * nv],
                 );
-                self.off[r] = jr.iter().zip(xs).map(|(a, b)| a * b).sum();
                 r += 2;
             } else {
                 r += 1;
@@ -265,6 +263,11 @@ impl Rows {
         axpy(v, &self.x[(r + 1) * nv..(r + 2) * nv], n2 - l2);
         ((n1 - l1).abs() * a1.sqrt()).max((n2 - l2).abs() * a2.sqrt())
     }
+}
+
+/// `a·b`.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// `v += x·s`.
