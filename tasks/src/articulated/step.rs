@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use super::Compiled;
 use super::contact::{Contact, FLOOR, collide};
 use super::m3::{Q, V3};
-use super::smooth::Data;
+use super::smooth::{Chains, Data};
 use super::solver::{BAUMGARTE, MAX_PUSH, RowKind, Rows};
 use super::tree::{Kind, Tree};
 use crate::robot::Drive;
@@ -57,6 +57,8 @@ pub struct Env {
     saved: Vec<f64>,
     /// The velocities before the last step.
     prev_qvel: Vec<f64>,
+    /// Each drive's force this step if it is held at its force range.
+    clamped: Vec<Option<f64>>,
 }
 
 impl Env {
@@ -80,6 +82,7 @@ impl Env {
             f: vec![0.0; t.nv],
             saved: Vec::new(),
             prev_qvel: vec![0.0; t.nv],
+            clamped: Vec::new(),
         };
         e.restore(c);
         e
@@ -115,7 +118,8 @@ impl Env {
     }
 
     /// The smooth forces and the implicit diagonal: `f = τ − c + passive + drives` and the
-    /// terms `dt·B + dt²·K` (with `−dt·K·q̇` moved into `f`).
+    /// terms `dt·B + dt²·K` (with `−dt·K·q̇` moved into `f`). A drive in `clamped` pushes with
+    /// that constant force; the others are implicit in their gains.
     fn smooth_forces(&mut self, t: &Tree, dt: f64) {
         let d = &self.d;
         for k in 0..t.nv {
@@ -132,40 +136,53 @@ impl Env {
         }
         for (h, drive) in self.drives.iter().enumerate() {
             let Some(drive) = drive else { continue };
-            let j = &t.joints[t.hinge_joint[h]];
-            let (k, q, qd) = (j.dadr, d.qpos[j.qadr], d.qvel[j.dadr]);
-            match *drive {
-                Drive::Position {
-                    target,
-                    kp,
-                    kv,
-                    max_force,
-                } => {
-                    let (kp, kv, max) = (f64::from(kp), f64::from(kv), f64::from(max_force));
-                    let force = kp * (f64::from(target) - q) - kv * qd;
-                    if force.abs() > max {
-                        self.f[k] += force.clamp(-max, max);
-                    } else {
-                        self.f[k] += force - dt * kp * qd;
-                        self.extra[k] += dt * kv + dt * dt * kp;
-                    }
+            let k = t.joints[t.hinge_joint[h]].dadr;
+            if let Some(force) = self.clamped[h] {
+                self.f[k] += force;
+                continue;
+            }
+            let (q, qd) = (d.qpos[t.joints[t.hinge_joint[h]].qadr], d.qvel[k]);
+            let (force, slope, spring) = drive_terms(drive, q, qd);
+            self.f[k] += force - dt * spring * qd;
+            self.extra[k] += dt * slope + dt * dt * spring;
+        }
+    }
+
+    /// The unconstrained acceleration, in `f`. Drives are first all implicit; one whose
+    /// implicit force at the step's end (`kp·(q* − q − dt·q̇') − kv·q̇'`) passes its force range
+    /// is held at that bound and the system solved again (at most three times: a drive once
+    /// held stays held). Deciding on the start of the step's force instead (explicit in `kv`)
+    /// lets a light link chatter from bound to bound, gaining speed each step.
+    fn accelerations(&mut self, t: &Tree, ch: &Chains, dt: f64) {
+        self.clamped.clear();
+        self.clamped.resize(self.drives.len(), None);
+        for _ in 0..3 {
+            self.smooth_forces(t, dt);
+            self.d.factor(ch, &self.extra);
+            self.d.solve(ch, &mut self.f);
+            let mut changed = false;
+            for (h, drive) in self.drives.iter().enumerate() {
+                let Some(drive) = drive else { continue };
+                if self.clamped[h].is_some() {
+                    continue;
                 }
-                Drive::Velocity {
-                    speed,
-                    kv,
-                    max_force,
-                } => {
-                    let (kv, max) = (f64::from(kv), f64::from(max_force));
-                    let force = kv * (f64::from(speed) - qd);
-                    if force.abs() > max {
-                        self.f[k] += force.clamp(-max, max);
-                    } else {
-                        self.f[k] += force;
-                        self.extra[k] += dt * kv;
-                    }
+                let j = &t.joints[t.hinge_joint[h]];
+                let (q, qd) = (self.d.qpos[j.qadr], self.d.qvel[j.dadr]);
+                let end = qd + dt * self.f[j.dadr];
+                let (force, _, _) = drive_terms(drive, q + dt * end, end);
+                let max = drive_max(drive);
+                if force.abs() > max {
+                    self.clamped[h] = Some(force.clamp(-max, max));
+                    changed = true;
                 }
             }
+            if !changed {
+                return;
+            }
         }
+        self.smooth_forces(t, dt);
+        self.d.factor(ch, &self.extra);
+        self.d.solve(ch, &mut self.f);
     }
 
     /// Advances one physics step of `dt` with `iterations` solver sweeps.
@@ -186,9 +203,7 @@ impl Env {
         self.d.rnea(t, GRAVITY);
         self.d.qvel.copy_from_slice(&self.saved);
         self.d.velocities(t);
-        self.smooth_forces(t, dt);
-        self.d.factor(ch, &self.extra);
-        self.d.solve(ch, &mut self.f);
+        self.accelerations(t, ch, dt);
         // The unconstrained velocities, in `f`.
         for k in 0..t.nv {
             self.f[k] = self.d.qvel[k] + dt * self.f[k];
@@ -333,6 +348,30 @@ impl Env {
             }
         }
         d.qvel.copy_from_slice(v);
+    }
+}
+
+/// A drive's force at `(q, q̇)`, its slope in `−q̇` (the velocity gain) and in `−q` (the
+/// position gain).
+fn drive_terms(drive: &Drive, q: f64, qd: f64) -> (f64, f64, f64) {
+    match *drive {
+        Drive::Position { target, kp, kv, .. } => {
+            let (kp, kv) = (f64::from(kp), f64::from(kv));
+            (kp * (f64::from(target) - q) - kv * qd, kv, kp)
+        }
+        Drive::Velocity { speed, kv, .. } => {
+            let kv = f64::from(kv);
+            (kv * (f64::from(speed) - qd), kv, 0.0)
+        }
+    }
+}
+
+/// A drive's force range.
+fn drive_max(drive: &Drive) -> f64 {
+    match *drive {
+        Drive::Position { max_force, .. } | Drive::Velocity { max_force, .. } => {
+            f64::from(max_force)
+        }
     }
 }
 
