@@ -106,6 +106,21 @@ fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
     );
     assert!(out.join("human-seed2/final.json").exists());
 
+    // A figure that cannot be read is made again, and said so.
+    std::fs::write(out.join("human-seed2/final.json"), "{\"tps\": [1.0").unwrap();
+    let again = ok(&["compare", "--resume", out.to_str().unwrap()]);
+    assert!(
+        again.stderr.contains("human seed 2: ")
+            && again.stderr.contains("final.json cannot be read")
+            && again.stderr.matches("retraining").count() == 1,
+        "{}",
+        again.stderr
+    );
+    let f: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("human-seed2/final.json")).unwrap())
+            .unwrap();
+    assert!(f["tps"].is_array(), "{f}");
+
     // The same directory cannot start a second comparison; an unknown mode is refused.
     assert_eq!(run(&args).code, 2);
     let bad = run(&["compare", "--task", "cart-pole", "--modes", "sdkre,fancy"]);

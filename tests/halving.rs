@@ -223,6 +223,40 @@ fn halving_stops_the_candidates_the_rule_says_and_resumes_the_others_exactly() {
         assert_eq!(resumed[..until], whole_rows[..until], "candidate {j}");
     }
     assert_eq!(json(&cut.join("summary.json"))["finished"], true);
+
+    // A resume whose going-on candidate has a checkpoint that cannot be read trains it again
+    // from zero, and says so in its result, not in silence.
+    let dmg = d.path().join("damaged");
+    let cp = std::process::Command::new("cp")
+        .args(["-a", whole.to_str().unwrap(), dmg.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(cp.success());
+    let mut first = tps_at(1);
+    first.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let alive: Vec<u32> = first[..2].iter().map(|(j, _)| *j).collect();
+    let mut r1 = rungs.clone();
+    r1["done"] = 1.into();
+    r1["alive"] = serde_json::json!(alive);
+    r1["tps"] = serde_json::json!(upto(&rungs, 1));
+    std::fs::write(dmg.join("iter_01/rungs.json"), r1.to_string()).unwrap();
+    for f in ["iter_01/record.json", "summary.json"] {
+        std::fs::remove_file(dmg.join(f)).unwrap();
+    }
+    for j in &alive {
+        std::fs::remove_file(cand(&dmg, *j).join("result.json")).unwrap();
+    }
+    std::fs::write(cand(&dmg, alive[0]).join("state.json"), "{").unwrap();
+    let o = ok(&["evolve", "--resume", dmg.to_str().unwrap()]);
+    assert!(o.stderr.contains("could not be read"), "{}", o.stderr);
+    let warned = |j: u32| {
+        json(&cand(&dmg, j).join("result.json"))["warnings"]
+            .as_array()
+            .is_some_and(|ws| ws.iter().any(|w| w["category"] == "checkpoint"))
+    };
+    assert!(warned(alive[0]), "the damaged checkpoint is in its result");
+    assert!(!warned(alive[1]), "the sound one resumed without a word");
+    assert_eq!(json(&dmg.join("summary.json"))["finished"], true);
 }
 
 #[test]

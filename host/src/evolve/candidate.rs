@@ -6,8 +6,10 @@
 use std::path::Path;
 use std::time::Instant;
 
+use super::context::Ctx;
 use super::dir::{cand_dir, write_bytes, write_json};
-use super::propose::{Reply, ReplyText};
+use super::executor::Work;
+use super::propose::ReplyText;
 use super::{
     CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, Stage, StageTimes,
 };
@@ -17,7 +19,6 @@ use crate::core::decouple::Decoupled;
 use crate::core::score::LogRow;
 use crate::proposers::UnitRef;
 use crate::reward::RewardFn;
-use crate::sandbox::Sandbox;
 use crate::trainer::RunFiles;
 
 /// What a candidate's reward is, ready to train.
@@ -120,44 +121,30 @@ pub(super) fn error(stage: Stage, category: &str, message: impl ToString) -> Can
 }
 
 impl Run {
-    /// Candidate `j` of iteration `i` from its reply: its result, written to `result.json`.
-    #[allow(clippy::too_many_arguments)]
+    /// Candidate `j` of the iteration from its work: its result, written to `result.json`.
     pub(super) fn candidate_stage(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         j: u32,
-        reply: Reply,
-        shown: &[UnitRef],
-        repairs: Vec<CandidateError>,
+        work: Work,
         threads: usize,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<CandidateResult, EvolveError> {
-        let cdir = cand_dir(&self.dir, i, j);
-        let (mut res, ready) =
-            self.begin_candidate(i, j, reply, shown, repairs, target, compiler, sandbox)?;
-        let outcome =
-            ready.and_then(|r| self.train_and_score(&cdir, i, j, threads, r, events, &mut res));
+        let cdir = cand_dir(&self.dir, ctx.i, j);
+        let (mut res, ready) = self.begin_candidate(ctx, j, work)?;
+        let outcome = ready.and_then(|r| self.train_and_score(ctx, &cdir, j, threads, r, &mut res));
         self.end_candidate(&cdir, res, outcome)
     }
 
     /// A candidate's result so far and its reward ready to train (decoupled, compiled and
     /// loaded), or why it cannot train.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn begin_candidate(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         j: u32,
-        reply: Reply,
-        shown: &[UnitRef],
-        repairs: Vec<CandidateError>,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
+        work: Work,
     ) -> Result<(CandidateResult, Result<Ready, CandidateError>), EvolveError> {
-        let cdir = cand_dir(&self.dir, i, j);
+        let Work { reply, repairs } = work;
+        let cdir = cand_dir(&self.dir, ctx.i, j);
         let mut res = CandidateResult {
             index: j,
             fitness: None,
@@ -173,7 +160,7 @@ impl Run {
             stopped_at_rung: None,
         };
         let ready = match reply {
-            Ok(reply) => self.prepare(&cdir, &reply, shown, target, compiler, sandbox, &mut res)?,
+            Ok(reply) => self.prepare(ctx, &cdir, &reply, &mut res)?,
             Err(e) => Err(e),
         };
         Ok((res, ready))
@@ -202,18 +189,15 @@ impl Run {
     /// Decouple, validate, compile and load (or open the baseline component or composition).
     /// The outer error stops the run (the run directory cannot be written); the inner one is the
     /// candidate's.
-    #[allow(clippy::too_many_arguments)]
     fn prepare(
         &self,
+        ctx: &Ctx<'_>,
         cdir: &Path,
         reply: &ReplyText,
-        shown: &[UnitRef],
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
         res: &mut CandidateResult,
     ) -> Result<Result<Ready, CandidateError>, EvolveError> {
         let cfg = &self.config;
+        let (compiler, sandbox) = (ctx.tools.compiler, ctx.tools.sandbox);
         // The human baseline may be given as a component or a composition of unit plugins.
         if let (Mode::Human, Some(p)) = (&cfg.mode, &cfg.baseline)
             && p.extension().is_none_or(|e| e != "rs")
@@ -237,7 +221,7 @@ impl Run {
                 .map_err(|e| error(Stage::Load, e.category(), e)));
         }
         let t = Instant::now();
-        let built = match build_reply(reply, shown, target, compiler) {
+        let built = match build_reply(reply, &ctx.prompt.units, ctx.target, compiler) {
             Ok(b) => b,
             Err(e) => return Ok(Err(e)),
         };
@@ -285,27 +269,23 @@ impl Run {
             .map_err(|e| error(Stage::Load, e.category(), e)))
     }
 
-    /// Train PPO on the reward, take the fitness from the log, and score the units.
-    #[allow(clippy::too_many_arguments)]
+    /// Train PPO (or the task file's own trainer) on the reward, take the fitness from the
+    /// log, and score the units.
     fn train_and_score(
         &self,
+        ctx: &Ctx<'_>,
         cdir: &Path,
-        i: u32,
         j: u32,
         threads: usize,
         mut ready: Ready,
-        events: &(dyn Fn(Event<'_>) + Sync),
         res: &mut CandidateResult,
     ) -> Result<(), CandidateError> {
         let t = Instant::now();
-        let train_cfg = self.training_config(i, j, threads);
-        if let Some(trainer) = sdkre_tasks::resolve(&self.config.task)
-            .ok()
-            .and_then(|d| d.trainer)
-        {
+        let train_cfg = self.training_config(ctx.i, j, threads);
+        if let Some(trainer) = ctx.trainer {
             // The task file's own trainer trains it: a process, its log checked row by row.
             let rows = crate::trainer::command::CommandRun {
-                trainer: &trainer,
+                trainer,
                 task: &self.config.task,
                 reward: &cdir.join("reward.wasm"),
                 out: cdir,
@@ -319,7 +299,7 @@ impl Run {
             self.finish_rows(&ready, rows, 0, res);
             return Ok(());
         }
-        events(Event::Training {
+        ctx.event(Event::Training {
             candidate: j,
             iterations: train_cfg.iterations(),
         });
@@ -334,7 +314,7 @@ impl Run {
             "reward.wasm",
             Some(&files),
             &mut |row| {
-                events(Event::TrainStep {
+                ctx.event(Event::TrainStep {
                     candidate: j,
                     tps: row.tps,
                 });

@@ -32,10 +32,12 @@
 mod candidate;
 pub mod compare;
 mod config;
+mod context;
 mod dir;
 pub mod executor;
 mod kb_update;
 pub mod lock;
+mod pool;
 mod prompt;
 mod propose;
 mod records;
@@ -50,11 +52,13 @@ use crate::compiler::{Compiler, Target};
 use crate::core::kb::KnowledgeBase;
 use crate::proposers::Proposer;
 use crate::sandbox::Sandbox;
+use context::Ctx;
 use dir::{io, iter_dir, load_results, read_json, read_result, write_bytes, write_json};
 use summary::{Best, iteration_record, update_best};
 
 pub use candidate::{Built, build_reply, source_of};
 pub use config::{EvolveConfig, Mode, ProposerKind, Schedule, SearchConfig, parse_dim};
+pub use context::Tools;
 pub use dir::EvolveError;
 pub use executor::{ExecutorConfig, ExecutorKind, Work};
 pub use propose::ReplyText;
@@ -62,6 +66,38 @@ pub use records::{
     CandidateError, CandidateResult, Event, INTERRUPTED, IterationRecord, PromptFile, ReplyMeta,
     ScoredUnit, Stage, StageTimes, Summary,
 };
+
+/// A Slurm job runs in its candidate's directory (`--chdir`): every path of the config it
+/// reads is made absolute here, from where the run starts (the task file, the baseline, the
+/// knowledge base it is seeded from, the `sdkre` the nodes run); one that does not exist is
+/// refused now rather than on a node.
+fn absolute_paths(config: &mut EvolveConfig) -> Result<(), EvolveError> {
+    let abs = |p: &Path, what: &str| {
+        std::fs::canonicalize(p).map_err(|e| {
+            EvolveError::Config(format!(
+                "{what} {}: {e} (a Slurm job runs in its candidate's directory, so every path \
+                 is made absolute before the run starts)",
+                p.display()
+            ))
+        })
+    };
+    // A built-in task's name is not a path.
+    if sdkre_tasks::names().iter().all(|n| *n != config.task) {
+        let task = abs(Path::new(&config.task), "the task file")?;
+        config.task = task.to_string_lossy().into_owned();
+        config.train.task = config.task.clone();
+    }
+    for (p, what) in [
+        (&mut config.baseline, "the baseline"),
+        (&mut config.kb_seed, "the knowledge base"),
+        (&mut config.executor.sdkre, "executor.sdkre"),
+    ] {
+        if let Some(path) = p {
+            *path = abs(path, what)?;
+        }
+    }
+    Ok(())
+}
 
 /// A run in its directory, holding the directory's lock ([`lock`]) while it exists.
 pub struct Run {
@@ -106,6 +142,9 @@ impl Run {
         }
         if config.mode == Mode::Text2reward || config.mode == Mode::Human {
             config.iterations = 1;
+        }
+        if config.executor.kind == ExecutorKind::Slurm {
+            absolute_paths(&mut config)?;
         }
         if config.run_id.is_empty() {
             // A task file is named by its task's name, not its path.
@@ -191,10 +230,18 @@ impl Run {
         if let Some(n) = &self.lock_note {
             events(Event::Note(n.clone()));
         }
-        let spec = sdkre_tasks::resolve(&cfg.task)
-            .map_err(|e| EvolveError::Config(e.to_string()))?
-            .spec;
-        let target = Target::of(&spec);
+        let def =
+            sdkre_tasks::resolve(&cfg.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        let spec = &def.spec;
+        let target = Target::of(spec);
+        let tools = Tools {
+            compiler,
+            sandbox,
+            events,
+        };
+        if let Some(n) = self.stream_refusal(proposer.asker().is_some()) {
+            events(Event::Note(n));
+        }
         let mut kb = self.initial_kb()?;
         let mut records: Vec<IterationRecord> = Vec::new();
         let mut best: Option<Best> = None;
@@ -220,7 +267,14 @@ impl Run {
             let mut it_times = StageTimes::default();
 
             let t = Instant::now();
-            let prompt = self.prompt_stage(&spec, i, &kb, best, &last)?;
+            let prompt = self.prompt_stage(spec, i, &kb, best, &last)?;
+            let ctx = Ctx {
+                i,
+                prompt: &prompt,
+                target: &target,
+                trainer: def.trainer.as_ref(),
+                tools,
+            };
             it_times.prompt += t.elapsed().as_secs_f64();
 
             let mut results: Vec<Option<CandidateResult>> = (0..cfg.samples)
@@ -238,17 +292,8 @@ impl Run {
             let done = if let Some(asker) = self.streams(proposer.asker()) {
                 // Proposing, repairing and training overlap: the propose time is the wait
                 // for the last answer.
-                let (done, timing) = self.stream_stage(
-                    asker,
-                    proposer.can_repair(),
-                    i,
-                    &prompt,
-                    &todo,
-                    &target,
-                    compiler,
-                    sandbox,
-                    events,
-                )?;
+                let (done, timing) =
+                    self.stream_stage(&ctx, asker, proposer.can_repair(), &todo)?;
                 it_times.propose += timing.answers;
                 if let Some(first) = timing.first_training {
                     events(Event::Note(format!(
@@ -271,7 +316,7 @@ impl Run {
                 if crate::util::stop::requested() {
                     return Err(EvolveError::Interrupted);
                 }
-                self.execute(i, replies, &prompt, &target, compiler, sandbox, events)?
+                self.execute(&ctx, replies)?
             };
             for (j, r) in done {
                 results[j as usize] = Some(r);
@@ -336,5 +381,45 @@ fn every_proposal_failed(results: &[CandidateResult]) -> Option<&CandidateError>
         results.first().and_then(|r| r.error.as_ref())
     } else {
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slurm_run_reads_no_relative_path_under_its_jobs_chdir() {
+        let d = tempfile::tempdir().unwrap();
+        // Unit tests run in the package's directory: the path is relative to it.
+        let rel = "../tasks/models/arm/reach.toml";
+        assert!(Path::new(rel).exists());
+        let mut config = EvolveConfig {
+            task: rel.into(),
+            ..EvolveConfig::default()
+        };
+        config.executor.kind = ExecutorKind::Slurm;
+        let run = Run::create(&d.path().join("run"), config.clone()).unwrap();
+        let task = Path::new(&run.config.task);
+        assert!(task.is_absolute() && task.exists(), "{task:?}");
+        assert_eq!(run.config.train.task, run.config.task);
+        // A built-in's name stays a name; a path that is not there is refused at the start.
+        let mut builtin = config.clone();
+        builtin.task = "cart-pole".into();
+        assert_eq!(
+            Run::create(&d.path().join("b"), builtin)
+                .unwrap()
+                .config
+                .task,
+            "cart-pole"
+        );
+        config.kb_seed = Some("no/such/kb.json".into());
+        let e = Run::create(&d.path().join("c"), config)
+            .err()
+            .expect("refused");
+        assert!(
+            matches!(&e, EvolveError::Config(m) if m.contains("no/such/kb.json")),
+            "{e}"
+        );
     }
 }

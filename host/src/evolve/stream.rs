@@ -18,14 +18,13 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Instant;
 
+use super::context::Ctx;
 use super::dir::{cand_dir, write_json};
 use super::executor::Work;
 use super::propose::Reply;
 use super::repair::{Repaired, Thread};
-use super::{CandidateResult, Event, EvolveError, PromptFile, Run};
-use crate::compiler::{Compiler, Target};
+use super::{CandidateResult, Event, EvolveError, Run};
 use crate::proposers::{Asker, Message, Proposal, ProposeError};
-use crate::sandbox::Sandbox;
 
 /// A request waiting for an asker.
 enum Ask {
@@ -69,19 +68,14 @@ pub(super) struct Timing {
 impl Run {
     /// Iteration `i`'s candidates listed in `todo`, streamed: returns their results like the
     /// batch path's `execute`.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn stream_stage(
         &self,
+        ctx: &Ctx<'_>,
         asker: Arc<dyn Asker>,
         can_repair: bool,
-        i: u32,
-        prompt: &PromptFile,
         todo: &[u32],
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<(Vec<(u32, CandidateResult)>, Timing), EvolveError> {
+        let (i, prompt) = (ctx.i, ctx.prompt);
         let start = Instant::now();
         let rounds = self.config.repair_rounds;
         let repairs = can_repair && rounds > 0;
@@ -171,7 +165,8 @@ impl Run {
                             ),
                             Built::Talk(mut t) => {
                                 let failing = if t.repairs.len() < rounds as usize {
-                                    self.check(&t.reply, prompt, target, compiler).err()
+                                    self.check(&t.reply, prompt, ctx.target, ctx.tools.compiler)
+                                        .err()
                                 } else {
                                     None
                                 };
@@ -210,21 +205,10 @@ impl Run {
                                     .expect("lock")
                                     .first_training
                                     .get_or_insert_with(Instant::now);
-                                self.candidate_stage(
-                                    i,
-                                    j,
-                                    work.reply,
-                                    &prompt.units,
-                                    work.repairs,
-                                    1,
-                                    target,
-                                    compiler,
-                                    sandbox,
-                                    events,
-                                )
+                                self.candidate_stage(ctx, j, work, 1)
                             });
                         if let Ok(res) = &r {
-                            events(Event::Candidate(res));
+                            ctx.event(Event::Candidate(res));
                         }
                         let mut q = state.0.lock().expect("lock");
                         match r {
@@ -256,14 +240,67 @@ impl Run {
         Ok((results, timing))
     }
 
-    /// Whether iteration `i` streams, and with what: a proposer with an [`Asker`], the loop's
-    /// own modes (not human, which proposes nothing), the local executor and full budgets.
+    /// Whether the run streams, and with what: a proposer with an [`Asker`], the loop's own
+    /// modes (not human, which proposes nothing), the local executor and full budgets.
     pub(super) fn streams(&self, asker: Option<Arc<dyn Asker>>) -> Option<Arc<dyn Asker>> {
-        let cfg = &self.config;
-        let local = cfg.executor.kind == super::ExecutorKind::Local;
-        let full = cfg.search.schedule == super::Schedule::Full;
-        (cfg.search.stream && local && full && cfg.mode != super::Mode::Human)
+        (self.stream_refusal(asker.is_some()).is_none() && self.config.search.stream)
             .then_some(asker)
             .flatten()
+    }
+
+    /// Why a run with `stream = true` and a proposer that could stream (`asker`) proposes its
+    /// replies in a batch instead, told once at the run's start rather than passed over.
+    pub(super) fn stream_refusal(&self, asker: bool) -> Option<String> {
+        let cfg = &self.config;
+        if !(cfg.search.stream && asker) || cfg.mode == super::Mode::Human {
+            return None;
+        }
+        let why = if cfg.executor.kind != super::ExecutorKind::Local {
+            "the Slurm executor submits an iteration's candidates as jobs"
+        } else if cfg.search.schedule != super::Schedule::Full {
+            "successive halving ranks all of an iteration's candidates at each rung"
+        } else {
+            return None;
+        };
+        Some(format!(
+            "[search] stream = true, but {why}: this run proposes each iteration's replies \
+             before any trains (stream = false says so and silences this)"
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{EvolveConfig, ExecutorKind, Run, Schedule};
+
+    fn run(f: impl FnOnce(&mut EvolveConfig)) -> Run {
+        let mut config = EvolveConfig::default();
+        f(&mut config);
+        Run {
+            dir: "unused".into(),
+            config,
+            lock: None,
+            lock_note: None,
+        }
+    }
+
+    #[test]
+    fn streaming_that_cannot_happen_is_told_and_not_passed_over() {
+        let halving = run(|c| c.search.schedule = Schedule::Halving);
+        let note = halving.stream_refusal(true).expect("told");
+        assert!(note.contains("successive halving"), "{note}");
+        let slurm = run(|c| c.executor.kind = ExecutorKind::Slurm);
+        assert!(slurm.stream_refusal(true).unwrap().contains("Slurm"));
+        // Nothing to tell: streaming happens, was turned off, or the proposer cannot stream.
+        assert_eq!(run(|_| {}).stream_refusal(true), None);
+        assert_eq!(halving.stream_refusal(false), None);
+        assert_eq!(
+            run(|c| {
+                c.search.schedule = Schedule::Halving;
+                c.search.stream = false;
+            })
+            .stream_refusal(true),
+            None
+        );
     }
 }

@@ -54,9 +54,16 @@ pub fn run(a: CandidateArgs) -> Outcome {
             a.candidate,
             a.threads,
             a.until,
-            &compiler,
-            &sandbox,
-            &|_| {},
+            sdkre::evolve::Tools {
+                compiler: &compiler,
+                sandbox: &sandbox,
+                // The job's log (Slurm's output file) shows what the run would be told.
+                events: &|e| {
+                    if let sdkre::evolve::Event::Note(n) = e {
+                        eprintln!("note: {n}");
+                    }
+                },
+            },
         )
         .map_err(fail)?;
     let Some(r) = r else {

@@ -279,10 +279,23 @@ fn final_figure(
     summary: &sdkre::evolve::Summary,
 ) -> Result<Option<FinalFigure>, Failure> {
     let path = dir.join("final.json");
-    if let Ok(text) = std::fs::read_to_string(&path)
-        && let Ok(f) = serde_json::from_str::<FinalFigure>(&text)
-    {
-        return Ok(Some(f));
+    match std::fs::read_to_string(&path) {
+        Ok(text) => match serde_json::from_str::<FinalFigure>(&text) {
+            Ok(f) => return Ok(Some(f)),
+            // Written atomically, so a damaged one was edited or is of another version: it is
+            // made again, and said so.
+            Err(e) => eprintln!(
+                "warning: {label}: {} cannot be read ({e}): its best reward is retrained",
+                path.display()
+            ),
+        },
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => {
+            return Err(Failure::work(
+                "io",
+                format!("{label}: {}: {e}", path.display()),
+            ));
+        }
     }
     let Some(best) = &summary.best_reward else {
         return Ok(None);

@@ -14,16 +14,17 @@
 //! episodes, as any resumed training).
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
 use super::Work;
-use crate::compiler::{Compiler, Target};
 use crate::evolve::candidate::{Ready, error};
+use crate::evolve::context::Ctx;
 use crate::evolve::dir::{cand_dir, iter_dir, read_json, write_json};
-use crate::evolve::{CandidateError, CandidateResult, Event, EvolveError, PromptFile, Run, Stage};
-use crate::sandbox::Sandbox;
+use crate::evolve::pool::in_parallel;
+use crate::evolve::{
+    CandidateError, CandidateResult, Event, EvolveError, Run, SearchConfig, Stage,
+};
 use crate::trainer::{RunFiles, Session, TrainError};
 
 /// An iteration's progress through the rungs (`iter_NN/rungs.json`).
@@ -72,6 +73,33 @@ pub(super) fn rung_order(a: (u32, Option<f64>), b: (u32, Option<f64>)) -> std::c
         .then(a.0.cmp(&b.0))
 }
 
+/// Ranks the candidates that trained to a rung (`key`: each one's index and TPS there) and
+/// splits them into those going on, best first, and those stopping: the one ranking of every
+/// executor. At the last rung all stop.
+pub(super) fn split_rung<T>(
+    search: &SearchConfig,
+    last: bool,
+    mut trained: Vec<T>,
+    key: impl Fn(&T) -> (u32, Option<f64>),
+) -> (Vec<T>, Vec<T>) {
+    trained.sort_by(|a, b| rung_order(key(a), key(b)));
+    let kept = if last { 0 } else { search.kept(trained.len()) };
+    let stopped = trained.split_off(kept.min(trained.len()));
+    (trained, stopped)
+}
+
+/// Where a candidate's training begins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Checkpoint {
+    /// From zero.
+    Fresh,
+    /// From its checkpoint if it has one (a first rung: one may be there from a job that
+    /// stopped part way).
+    IfThere,
+    /// From its checkpoint, which it must have (a later rung).
+    Required,
+}
+
 /// A candidate in training.
 struct Live {
     j: u32,
@@ -81,34 +109,60 @@ struct Live {
     session: Session,
 }
 
-/// Runs `f` on every item, `jobs` at a time; the results in the items' order.
-fn in_parallel<T: Send, R: Send>(jobs: usize, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
-    let n = items.len();
-    let queue = Mutex::new(items.into_iter().enumerate().collect::<Vec<_>>());
-    let done = Mutex::new(Vec::with_capacity(n));
-    std::thread::scope(|s| {
-        for _ in 0..jobs.clamp(1, n.max(1)) {
-            s.spawn(|| {
-                loop {
-                    let Some((k, item)) = queue.lock().expect("lock").pop() else {
-                        break;
-                    };
-                    let r = f(item);
-                    done.lock().expect("lock").push((k, r));
-                }
-            });
-        }
-    });
-    let mut done = done.into_inner().expect("lock");
-    done.sort_by_key(|(k, _)| *k);
-    done.into_iter().map(|(_, r)| r).collect()
-}
-
 fn train_error(e: TrainError) -> CandidateError {
     error(Stage::Train, e.category(), e)
 }
 
 impl Run {
+    /// Candidate `j`'s training, started or resumed from its checkpoint in `cdir`: the one
+    /// place every schedule begins one. A checkpoint that should be there and cannot be read is
+    /// not passed over in silence: the candidate trains from zero to the same budget, and its
+    /// result's warnings (and an event) say why.
+    pub(super) fn start_or_resume(
+        &self,
+        ctx: &Ctx<'_>,
+        j: u32,
+        threads: usize,
+        ready: &Ready,
+        from: Checkpoint,
+        res: &mut CandidateResult,
+    ) -> Result<Session, TrainError> {
+        let cdir = cand_dir(&self.dir, ctx.i, j);
+        let files = RunFiles {
+            resumable: true,
+            dir: cdir.clone(),
+        };
+        let fresh = || {
+            Session::new(
+                &self.training_config(ctx.i, j, threads),
+                ready.reward.as_ref(),
+                "reward.wasm",
+                Some(&files),
+            )
+        };
+        if from == Checkpoint::Fresh {
+            return fresh();
+        }
+        let present = cdir.join("state.json").exists();
+        match crate::trainer::resume::open(&cdir) {
+            Ok(r) => Session::resumed(r, ready.reward.as_ref(), &files),
+            Err(e) if present || from == Checkpoint::Required => {
+                let w = error(
+                    Stage::Train,
+                    "checkpoint",
+                    format!(
+                        "its checkpoint could not be read ({e}), so it trained again from zero \
+                         to this rung's budget"
+                    ),
+                );
+                ctx.event(Event::Note(format!("candidate {j}: {}", w.message)));
+                res.warnings.push(w);
+                fresh()
+            }
+            Err(_) => fresh(),
+        }
+    }
+
     /// The result of a candidate stopped at `rung`, scored on the log of its checkpointed
     /// training in `cdir` (both executors' schedules stop candidates so).
     pub(super) fn finish_stopped_at(
@@ -134,18 +188,13 @@ impl Run {
         }
     }
 
-    /// Iteration `i`'s candidates by successive halving, in threads of this process.
-    #[allow(clippy::too_many_arguments)]
+    /// The iteration's candidates by successive halving, in threads of this process.
     pub(super) fn run_halving(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         work: Vec<(u32, Work)>,
-        prompt: &PromptFile,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        let i = ctx.i;
         let jobs = self.jobs(work.len());
         let search = &self.config.search;
         let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
@@ -153,23 +202,14 @@ impl Run {
         let mut rungs = Rungs::load(&rungs_file, &until, Vec::new())?;
         let resuming = rungs.done > 0;
         // Decouple, compile and load every candidate, and start (or resume) its training.
-        let begun = in_parallel(jobs, work, |(j, w)| {
-            let r = self.begin_candidate(
-                i,
-                j,
-                w.reply,
-                &prompt.units,
-                w.repairs,
-                target,
-                compiler,
-                sandbox,
-            );
-            (j, r)
-        });
+        let begun = in_parallel(jobs, work, |(j, w)| (j, self.begin_candidate(ctx, j, w)));
+        if crate::util::stop::requested() {
+            return Err(EvolveError::Interrupted);
+        }
         let mut out = Vec::new();
         let mut live = Vec::new();
-        for (j, begun) in begun {
-            let (res, ready) = begun?;
+        for (j, begun) in begun.into_iter().map(|b| b.expect("every candidate began")) {
+            let (mut res, ready) = begun?;
             let cdir = cand_dir(&self.dir, i, j);
             let ready = match ready {
                 Ok(r) => r,
@@ -178,26 +218,18 @@ impl Run {
                     continue;
                 }
             };
-            let files = RunFiles {
-                resumable: true,
-                dir: cdir.clone(),
-            };
             if resuming && !rungs.alive.contains(&j) {
                 // Stopped at an earlier rung before its result was written: scored on its log.
                 let res = self.finish_stopped_at(&cdir, res, &ready, rungs.done as u32)?;
                 out.push((j, res));
                 continue;
             }
-            let session = match crate::trainer::resume::open(&cdir) {
-                Ok(r) if resuming => Session::resumed(r, ready.reward.as_ref(), &files),
-                _ => Session::new(
-                    &self.training_config(i, j, 1),
-                    ready.reward.as_ref(),
-                    "reward.wasm",
-                    Some(&files),
-                ),
+            let from = if resuming {
+                Checkpoint::Required
+            } else {
+                Checkpoint::Fresh
             };
-            match session {
+            match self.start_or_resume(ctx, j, 1, &ready, from, &mut res) {
                 Ok(session) => live.push(Live {
                     j,
                     cdir,
@@ -211,7 +243,7 @@ impl Run {
         for r in rungs.done..until.len() {
             let to = until[r];
             let advanced = in_parallel(jobs, std::mem::take(&mut live), |mut l: Live| {
-                events(Event::Training {
+                ctx.event(Event::Training {
                     candidate: l.j,
                     iterations: to,
                 });
@@ -220,7 +252,7 @@ impl Run {
                 let outcome = l
                     .session
                     .advance(l.ready.reward.as_mut(), to, &mut |row| {
-                        events(Event::TrainStep {
+                        ctx.event(Event::TrainStep {
                             candidate: j,
                             tps: row.tps,
                         })
@@ -229,14 +261,20 @@ impl Run {
                 l.res.times.train += t.elapsed().as_secs_f64();
                 (l, outcome)
             });
+            if crate::util::stop::requested() {
+                return Err(EvolveError::Interrupted);
+            }
             let mut trained = Vec::new();
-            for (l, outcome) in advanced {
+            for (l, outcome) in advanced
+                .into_iter()
+                .map(|a| a.expect("every candidate ran"))
+            {
                 match outcome {
                     Ok(()) => trained.push(l),
                     Err(e) if e.interrupted() => return Err(EvolveError::Interrupted),
                     Err(e) => {
                         let res = self.end_candidate(&l.cdir, l.res, Err(e))?;
-                        events(Event::Candidate(&res));
+                        ctx.event(Event::Candidate(&res));
                         out.push((l.j, res));
                     }
                 }
@@ -245,11 +283,8 @@ impl Run {
             for l in &trained {
                 rungs.tps.push((r + 1, l.j, tps(l)));
             }
-            // The best by TPS go on; at the last rung all end.
-            trained.sort_by(|a, b| rung_order((a.j, tps(a)), (b.j, tps(b))));
             let last = r + 1 == until.len();
-            let kept = if last { 0 } else { search.kept(trained.len()) };
-            let stopped = trained.split_off(kept.min(trained.len()));
+            let (going, stopped) = split_rung(search, last, trained, |l| (l.j, tps(l)));
             for mut l in stopped {
                 let report = l.session.report();
                 self.finish_candidate(&l.ready, &report, &mut l.res);
@@ -257,10 +292,10 @@ impl Run {
                     l.res.stopped_at_rung = Some(r as u32 + 1);
                 }
                 let res = self.end_candidate(&l.cdir, l.res, Ok(()))?;
-                events(Event::Candidate(&res));
+                ctx.event(Event::Candidate(&res));
                 out.push((l.j, res));
             }
-            live = trained;
+            live = going;
             rungs.done = r + 1;
             rungs.alive = live.iter().map(|l| l.j).collect();
             rungs.alive.sort_unstable();

@@ -17,12 +17,12 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::config::Schedule;
+use super::context::{Ctx, Tools};
 use super::dir::{cand_dir, io, iter_dir, read_json, write_json};
 use super::propose::ReplyText;
 use super::repair::Repaired;
-use super::{CandidateError, CandidateResult, Event, EvolveError, PromptFile, Run};
-use crate::compiler::{Compiler, Target};
-use crate::sandbox::Sandbox;
+use super::{CandidateError, CandidateResult, EvolveError, PromptFile, Run};
+use crate::compiler::Target;
 
 /// Which executor trains candidates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -102,17 +102,11 @@ pub struct Work {
 }
 
 impl Run {
-    /// Trains every repaired reply of iteration `i` on the run's executor.
-    #[allow(clippy::too_many_arguments)]
+    /// Trains every repaired reply of the iteration on the run's executor.
     pub(super) fn execute(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         replies: Vec<(u32, Repaired)>,
-        prompt: &PromptFile,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
         let mut work = Vec::new();
         for (j, r) in replies {
@@ -120,20 +114,14 @@ impl Run {
                 reply: r.reply,
                 repairs: r.repairs,
             };
-            write_json(&cand_dir(&self.dir, i, j).join("work.json"), &w)?;
+            write_json(&cand_dir(&self.dir, ctx.i, j).join("work.json"), &w)?;
             work.push((j, w));
         }
         match (self.config.executor.kind, self.config.search.schedule) {
-            (ExecutorKind::Local, Schedule::Full) => {
-                self.run_local(i, work, prompt, target, compiler, sandbox, events)
-            }
-            (ExecutorKind::Local, Schedule::Halving) => {
-                self.run_halving(i, work, prompt, target, compiler, sandbox, events)
-            }
-            (ExecutorKind::Slurm, Schedule::Full) => self.run_slurm(i, work, events),
-            (ExecutorKind::Slurm, Schedule::Halving) => {
-                self.run_slurm_halving(i, work, prompt, target, compiler, sandbox, events)
-            }
+            (ExecutorKind::Local, Schedule::Full) => self.run_local(ctx, work),
+            (ExecutorKind::Local, Schedule::Halving) => self.run_halving(ctx, work),
+            (ExecutorKind::Slurm, Schedule::Full) => self.run_slurm(ctx.i, work, ctx.tools.events),
+            (ExecutorKind::Slurm, Schedule::Halving) => self.run_slurm_halving(ctx, work),
         }
     }
 
@@ -141,16 +129,13 @@ impl Run {
     /// also written to its `result.json`. Its physics steps on `threads` threads. With `until`
     /// (a rung of successive halving on Slurm), it trains from its checkpoint to that many
     /// iterations: none before the full budget (its `rung.json` says how far it got).
-    #[allow(clippy::too_many_arguments)]
     pub fn run_candidate(
         &self,
         i: u32,
         j: u32,
         threads: usize,
         until: Option<u64>,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
+        tools: Tools<'_>,
     ) -> Result<Option<CandidateResult>, EvolveError> {
         let cfg = &self.config;
         if i == 0 || i > cfg.iterations || j >= cfg.samples {
@@ -164,34 +149,21 @@ impl Run {
         let prompt: PromptFile = read_json(&ppath)?.ok_or_else(|| missing(ppath))?;
         let wpath = cand_dir(&self.dir, i, j).join("work.json");
         let work: Work = read_json(&wpath)?.ok_or_else(|| missing(wpath))?;
-        let spec = sdkre_tasks::resolve(&cfg.task)
-            .map_err(|e| EvolveError::Config(e.to_string()))?
-            .spec;
-        if let Some(until) = until {
-            return self.candidate_to(
-                i,
-                j,
-                threads.max(1),
-                until,
-                &Target::of(&spec),
-                compiler,
-                sandbox,
-                &prompt,
-                work,
-            );
-        }
-        self.candidate_stage(
+        let def =
+            sdkre_tasks::resolve(&cfg.task).map_err(|e| EvolveError::Config(e.to_string()))?;
+        let target = Target::of(&def.spec);
+        let ctx = Ctx {
             i,
-            j,
-            work.reply,
-            &prompt.units,
-            work.repairs,
-            threads.max(1),
-            &Target::of(&spec),
-            compiler,
-            sandbox,
-            events,
-        )
-        .map(Some)
+            prompt: &prompt,
+            target: &target,
+            trainer: def.trainer.as_ref(),
+            tools,
+        };
+        match until {
+            Some(until) => self.candidate_to(&ctx, j, threads.max(1), until, work),
+            None => self
+                .candidate_stage(&ctx, j, work, threads.max(1))
+                .map(Some),
+        }
     }
 }

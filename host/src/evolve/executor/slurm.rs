@@ -258,10 +258,14 @@ impl Run {
     fn submit(&self, i: u32, j: u32, until: Option<u64>) -> Result<JobRecord, String> {
         let ex = &self.config.executor;
         let cdir = cand_dir(&self.dir, i, j);
-        let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-        let dir = abs(&self.dir);
+        // The job runs under `--chdir`: no path it is given may be relative.
+        let abs = |p: &Path| {
+            std::fs::canonicalize(p)
+                .map_err(|e| format!("cannot make {} absolute: {e}", p.display()))
+        };
+        let dir = abs(&self.dir)?;
         let exe = match &ex.sdkre {
-            Some(p) => p.clone(),
+            Some(p) => abs(p)?,
             None => std::env::current_exe().map_err(|e| format!("cannot find this binary: {e}"))?,
         };
         let script = format!(
@@ -274,7 +278,7 @@ impl Run {
         );
         let job_sh = cdir.join("job.sh");
         write_bytes(&job_sh, script.as_bytes()).map_err(|e| e.to_string())?;
-        let cdir = abs(&cdir);
+        let cdir = abs(&cdir)?;
         let name = match until {
             Some(u) => format!("sdkre-i{i:02}c{j:02}-to{u}"),
             None => format!("sdkre-i{i:02}c{j:02}"),

@@ -13,13 +13,11 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::Work;
-use super::halving::{Rungs, rung_order};
-use crate::compiler::{Compiler, Target};
+use super::halving::{Checkpoint, Rungs, split_rung};
 use crate::evolve::candidate::error;
+use crate::evolve::context::Ctx;
 use crate::evolve::dir::{cand_dir, io, iter_dir, read_json, read_result, write_json};
-use crate::evolve::{CandidateResult, Event, EvolveError, PromptFile, Run, Stage};
-use crate::sandbox::Sandbox;
-use crate::trainer::{RunFiles, Session};
+use crate::evolve::{CandidateResult, Event, EvolveError, Run, Stage};
 
 /// `cand_MM/rung.json`: how far a rung job trained the candidate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -42,18 +40,13 @@ pub(super) fn reached(
 }
 
 impl Run {
-    /// Iteration `i`'s candidates by successive halving, one Slurm job per rung and candidate.
-    #[allow(clippy::too_many_arguments)]
+    /// The iteration's candidates by successive halving, one Slurm job per rung and candidate.
     pub(super) fn run_slurm_halving(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         work: Vec<(u32, Work)>,
-        prompt: &PromptFile,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        events: &(dyn Fn(Event<'_>) + Sync),
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        let i = ctx.i;
         let search = &self.config.search;
         let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
         let until = search.rung_iterations(self.config.train.iterations());
@@ -64,9 +57,7 @@ impl Run {
         for &j in all.iter().filter(|j| !rungs.alive.contains(j)) {
             let r = match read_result(&self.dir, i, j)? {
                 Some(r) => r,
-                None => {
-                    self.finish_stopped(i, j, rungs.done as u32, prompt, target, compiler, sandbox)?
-                }
+                None => self.finish_stopped(ctx, j, rungs.done as u32)?,
             };
             out.insert(j, r);
         }
@@ -75,7 +66,7 @@ impl Run {
             let to = until[r];
             let last = r + 1 == until.len();
             let mut trained = Vec::new();
-            for (j, res) in self.slurm_wave(i, &alive, Some(to), events)? {
+            for (j, res) in self.slurm_wave(i, &alive, Some(to), ctx.tools.events)? {
                 match res {
                     // The last rung's results, and the candidates that failed on the way.
                     Some(res) => {
@@ -94,16 +85,13 @@ impl Run {
                 rungs.tps.push((r + 1, j, tps));
             }
             // The best by TPS go on, as on the local executor.
-            trained.sort_by(|a, b| rung_order(*a, *b));
-            let kept = if last { 0 } else { search.kept(trained.len()) };
-            let stopped = trained.split_off(kept.min(trained.len()));
+            let (going, stopped) = split_rung(search, last, trained, |t| *t);
             for (j, _) in stopped {
-                let res =
-                    self.finish_stopped(i, j, r as u32 + 1, prompt, target, compiler, sandbox)?;
-                events(Event::Candidate(&res));
+                let res = self.finish_stopped(ctx, j, r as u32 + 1)?;
+                ctx.event(Event::Candidate(&res));
                 out.insert(j, res);
             }
-            alive = trained.iter().map(|(j, _)| *j).collect();
+            alive = going.iter().map(|(j, _)| *j).collect();
             alive.sort_unstable();
             rungs.done = r + 1;
             rungs.alive = alive.clone();
@@ -114,31 +102,17 @@ impl Run {
 
     /// Scores a candidate stopped at `rung` from the log its rung jobs wrote (on this host:
     /// its reward is opened again, from the compile cache).
-    #[allow(clippy::too_many_arguments)]
     fn finish_stopped(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         j: u32,
         rung: u32,
-        prompt: &PromptFile,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
     ) -> Result<CandidateResult, EvolveError> {
-        let cdir = cand_dir(&self.dir, i, j);
+        let cdir = cand_dir(&self.dir, ctx.i, j);
         let wpath = cdir.join("work.json");
         let w: Work = read_json(&wpath)?
             .ok_or_else(|| io("missing: the candidate's work was not written", &wpath))?;
-        let (res, ready) = self.begin_candidate(
-            i,
-            j,
-            w.reply,
-            &prompt.units,
-            w.repairs,
-            target,
-            compiler,
-            sandbox,
-        )?;
+        let (res, ready) = self.begin_candidate(ctx, j, w)?;
         match ready {
             Ok(ready) => self.finish_stopped_at(&cdir, res, &ready, rung),
             Err(e) => self.end_candidate(&cdir, res, Err(e)),
@@ -149,48 +123,35 @@ impl Run {
     /// checkpoint to `until` iterations. At the full budget its result (as
     /// [`Run::run_candidate`]); before it, none, with `rung.json` written; a failure is its
     /// result either way.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn candidate_to(
         &self,
-        i: u32,
+        ctx: &Ctx<'_>,
         j: u32,
         threads: usize,
         until: u64,
-        target: &Target,
-        compiler: &Compiler,
-        sandbox: &Sandbox,
-        prompt: &PromptFile,
         w: Work,
     ) -> Result<Option<CandidateResult>, EvolveError> {
-        let cdir = cand_dir(&self.dir, i, j);
-        let (mut res, ready) = self.begin_candidate(
-            i,
-            j,
-            w.reply,
-            &prompt.units,
-            w.repairs,
-            target,
-            compiler,
-            sandbox,
-        )?;
+        let cdir = cand_dir(&self.dir, ctx.i, j);
+        let (mut res, ready) = self.begin_candidate(ctx, j, w)?;
         let mut ready = match ready {
             Ok(r) => r,
             Err(e) => return self.end_candidate(&cdir, res, Err(e)).map(Some),
         };
-        let files = RunFiles {
-            resumable: true,
-            dir: cdir.clone(),
+        // Past the first rung a checkpoint must be there.
+        let first = self
+            .config
+            .search
+            .rung_iterations(self.config.train.iterations())
+            .first()
+            .copied()
+            .unwrap_or(until);
+        let from = if until > first {
+            Checkpoint::Required
+        } else {
+            Checkpoint::IfThere
         };
         let t = std::time::Instant::now();
-        let session = match crate::trainer::resume::open(&cdir) {
-            Ok(r) => Session::resumed(r, ready.reward.as_ref(), &files),
-            Err(_) => Session::new(
-                &self.training_config(i, j, threads),
-                ready.reward.as_ref(),
-                "reward.wasm",
-                Some(&files),
-            ),
-        };
+        let session = self.start_or_resume(ctx, j, threads, &ready, from, &mut res);
         let trained = session.and_then(|mut s| {
             s.advance(ready.reward.as_mut(), until, &mut |_| {})
                 .map(|()| s)
