@@ -14,8 +14,17 @@ const ENVS: usize = 16;
 const STEPS: usize = 1000;
 const SEED: u64 = 7;
 
-/// The hash of a task's rollout.
+/// Held while a rollout picks its engine.
+static ENGINE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The hash of a task's rollout. The recorded rollouts are rapier's: every rollout here steps
+/// the robots on it, whatever engine the process's `SDKRE_PHYSICS` asks for (CI runs the robot
+/// tests on both engines).
+#[allow(unsafe_code)]
 fn rollout_hash(task: &str, threads: usize, seed: u64) -> String {
+    let _pin = ENGINE.lock().unwrap_or_else(|e| e.into_inner());
+    // SAFETY: this file's tests set the variable only here, under the lock, to one value.
+    unsafe { std::env::set_var("SDKRE_PHYSICS", "rapier") };
     let def = sdkre_tasks::resolve(task).unwrap_or_else(|e| panic!("{task}: {e}"));
     let mut t = def
         .make(ENVS, threads)
@@ -69,7 +78,8 @@ fn arm(file: &str) -> String {
     format!("{}/models/arm/{file}", env!("CARGO_MANIFEST_DIR"))
 }
 
-/// (task, hash) as recorded with rapier's multibodies before the boundary.
+/// (task, hash) as recorded with rapier's multibodies before the boundary (rapier then the
+/// default engine).
 const RECORDED: &[(&str, &str)] = &[
     (
         "cart-pole",

@@ -164,7 +164,10 @@ pub struct Action {
 }
 
 /// The engine a robot task steps on when neither its file nor `SDKRE_PHYSICS` names one.
-pub const DEFAULT_ENGINE: Engine = Engine::Rapier;
+/// sdkre's own articulated-body engine: validated against MuJoCo, 2-6x its speed on one core
+/// (BENCHMARKS.md); `physics = "rapier"` (or `sdkre --physics rapier`) keeps rapier's
+/// multibodies.
+pub const DEFAULT_ENGINE: Engine = Engine::Articulated;
 
 /// A physics engine for robots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]

@@ -465,10 +465,14 @@ fn a_model_the_articulated_engine_cannot_step_is_refused_with_its_line() {
         "model = \"ant.xml\"\nphysics = \"articulated\"",
         1,
     );
-    let e =
-        super::tests_one::parse_with_model(&text, Path::new("ant.toml"), &xml, &super::mjcf::disk)
-            .err()
-            .expect("refused");
+    let parsed =
+        super::tests_one::parse_with_model(&text, Path::new("ant.toml"), &xml, &super::mjcf::disk);
+    if std::env::var("SDKRE_PHYSICS").as_deref() == Ok("rapier") {
+        // `sdkre --physics rapier` (CI's second pass over the robot tests) outranks the file.
+        assert!(parsed.is_ok(), "rapier takes the model");
+        return;
+    }
+    let e = parsed.err().expect("refused");
     assert_eq!(e.file, "ant.xml", "{e}");
     assert!(
         e.message
