@@ -341,6 +341,10 @@ pub fn run(a: EvolveArgs) -> Outcome {
         ),
     })?;
     print_summary(&summary, &run.dir);
+    // What the figure means, in the task's own words.
+    if let Ok(spec) = super::common::spec_of(&run.config.task) {
+        println!("TPS on {}: {}", spec.name, spec.tps_doc);
+    }
     Ok(())
 }
 
