@@ -213,6 +213,49 @@ impl Run {
         self.run_with(proposer, events, &compiler, &sandbox)
     }
 
+    /// Stages 2 and 3 for the candidates in `todo`: streamed (proposing, repairing and
+    /// training overlap, and the propose time is the wait for the last answer), or propose →
+    /// repair → execute in turn. Adds their times to `times`.
+    fn candidates_stage(
+        &self,
+        ctx: &Ctx<'_>,
+        proposer: &mut dyn Proposer,
+        todo: &[u32],
+        times: &mut StageTimes,
+    ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
+        if let Some(asker) = self.streams(proposer.asker()) {
+            let (done, timing) = self.stream_stage(ctx, asker, proposer.can_repair(), todo)?;
+            times.propose += timing.answers;
+            if let Some(first) = timing.first_training {
+                ctx.event(Event::Note(format!(
+                    "streaming: the first training started {first:.1} s into the iteration, \
+                     the last reply came in at {:.1} s",
+                    timing.answers
+                )));
+            }
+            return Ok(done);
+        }
+        let t = Instant::now();
+        let replies = self.propose_stage(proposer, ctx.i, ctx.prompt, todo)?;
+        times.propose += t.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        let replies = self.repair_stage(
+            proposer,
+            ctx.i,
+            ctx.prompt,
+            replies,
+            ctx.target,
+            ctx.tools.compiler,
+        )?;
+        times.repair += t.elapsed().as_secs_f64();
+
+        if crate::util::stop::requested() {
+            return Err(EvolveError::Interrupted);
+        }
+        self.execute(ctx, replies)
+    }
+
     /// Runs (or resumes) the loop to the end with the given compiler and sandbox.
     pub fn run_with(
         &self,
@@ -289,35 +332,7 @@ impl Run {
                 .filter(|j| results[*j as usize].is_none())
                 .collect();
 
-            let done = if let Some(asker) = self.streams(proposer.asker()) {
-                // Proposing, repairing and training overlap: the propose time is the wait
-                // for the last answer.
-                let (done, timing) =
-                    self.stream_stage(&ctx, asker, proposer.can_repair(), &todo)?;
-                it_times.propose += timing.answers;
-                if let Some(first) = timing.first_training {
-                    events(Event::Note(format!(
-                        "streaming: the first training started {first:.1} s into the iteration, \
-                         the last reply came in at {:.1} s",
-                        timing.answers
-                    )));
-                }
-                done
-            } else {
-                let t = Instant::now();
-                let replies = self.propose_stage(proposer, i, &prompt, &todo)?;
-                it_times.propose += t.elapsed().as_secs_f64();
-
-                let t = Instant::now();
-                let replies =
-                    self.repair_stage(proposer, i, &prompt, replies, &target, compiler)?;
-                it_times.repair += t.elapsed().as_secs_f64();
-
-                if crate::util::stop::requested() {
-                    return Err(EvolveError::Interrupted);
-                }
-                self.execute(&ctx, replies)?
-            };
+            let done = self.candidates_stage(&ctx, proposer, &todo, &mut it_times)?;
             for (j, r) in done {
                 results[j as usize] = Some(r);
             }

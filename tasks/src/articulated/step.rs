@@ -136,12 +136,13 @@ impl Env {
         }
         for (h, drive) in self.drives.iter().enumerate() {
             let Some(drive) = drive else { continue };
-            let k = t.joints[t.hinge_joint[h]].dadr;
+            let j = &t.joints[t.hinge_joint[h]];
+            let k = j.dadr;
             if let Some(force) = self.clamped[h] {
                 self.f[k] += force;
                 continue;
             }
-            let (q, qd) = (d.qpos[t.joints[t.hinge_joint[h]].qadr], d.qvel[k]);
+            let (q, qd) = (d.qpos[j.qadr], d.qvel[k]);
             let (force, slope, spring) = drive_terms(drive, q, qd);
             self.f[k] += force - dt * spring * qd;
             self.extra[k] += dt * slope + dt * dt * spring;
