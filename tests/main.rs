@@ -20,6 +20,7 @@ mod llm_server;
 mod manipulation;
 mod physics;
 mod play;
+mod registry;
 mod report;
 mod robots;
 mod run_lock;

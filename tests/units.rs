@@ -10,7 +10,7 @@ use sdkre::share::{Composed, ComposedUnit, Composition};
 
 use crate::util::{ok, rollout_rows, run, sandbox, tmp};
 
-fn kb_with_two_units(path: &Path) {
+pub(crate) fn kb_with_two_units(path: &Path) {
     let mut kb = KnowledgeBase::default();
     let s = UnitScore {
         s1: 0.9,

@@ -67,7 +67,11 @@ impl Run {
         if cfg.mode == Mode::Human {
             return Ok(empty);
         }
-        if i == 1 || cfg.mode == Mode::Text2reward {
+        // A knowledge base seeded with this task's units (`--kb`, `--kb-from`) feeds the first
+        // SD-KRE prompt already; an empty one leaves it the initial prompt.
+        let seeded =
+            cfg.mode == Mode::Sdkre && cfg.use_kb && !kb.top_k(Some(&spec.name), 1).is_empty();
+        if (i == 1 && !seeded) || cfg.mode == Mode::Text2reward {
             return Ok(PromptFile {
                 messages: prompt::initial(spec, cfg.mode == Mode::Text2reward),
                 ..empty

@@ -65,16 +65,23 @@ pub fn read_manifest(path: &Path) -> Result<(Manifest, Vec<u8>), UnitError> {
     })?;
     let m: Manifest = serde_json::from_str(&text)
         .map_err(|e| refuse(&mp, format!("not a unit manifest: {e}")))?;
+    check_manifest(&m, &bytes, path)?;
+    Ok((m, bytes))
+}
+
+/// Checks a manifest's format and hashes against the component bytes and the snippet; `path`
+/// names the unit in messages.
+pub fn check_manifest(m: &Manifest, bytes: &[u8], path: &Path) -> Result<(), UnitError> {
     if m.format != MANIFEST_FORMAT {
         return Err(refuse(
-            &mp,
+            path,
             format!(
                 "format `{}`, this sdkre reads `{MANIFEST_FORMAT}`",
                 m.format
             ),
         ));
     }
-    if crate::util::hash::sha256_hex(&[&bytes]) != m.wasm_sha256 {
+    if crate::util::hash::sha256_hex(&[bytes]) != m.wasm_sha256 {
         return Err(refuse(
             path,
             "the component does not match its manifest's hash (tampered or replaced)",
@@ -82,11 +89,11 @@ pub fn read_manifest(path: &Path) -> Result<(Manifest, Vec<u8>), UnitError> {
     }
     if crate::core::kb::content_hash(&m.task, &m.name, &m.snippet) != m.content_hash {
         return Err(refuse(
-            &mp,
+            path,
             "the snippet does not match the manifest's content hash (tampered)",
         ));
     }
-    Ok((m, bytes))
+    Ok(())
 }
 
 /// Opens a shared unit for a task: manifest, hashes, and component info all checked.
@@ -130,5 +137,6 @@ pub fn record_of(m: &Manifest) -> Record {
         prompt_uses: 0,
         first_found: m.first_found.clone(),
         last_found: m.last_found.clone(),
+        shared: None,
     }
 }

@@ -15,6 +15,7 @@ mod compose;
 mod export;
 mod manifest;
 mod open;
+pub mod registry;
 
 use std::path::Path;
 
@@ -23,7 +24,9 @@ use crate::reward::RewardError;
 
 pub use compose::{Composed, ComposedUnit, Composition};
 pub use export::export;
-pub use manifest::{MANIFEST_FORMAT, Manifest, manifest_path, open_unit, read_manifest, record_of};
+pub use manifest::{
+    MANIFEST_FORMAT, Manifest, check_manifest, manifest_path, open_unit, read_manifest, record_of,
+};
 pub use open::{OpenError, Opened, open_reward};
 
 /// Why a unit could not be exported, opened or composed.
@@ -51,7 +54,7 @@ impl UnitError {
     }
 }
 
-fn refuse(path: &Path, why: impl std::fmt::Display) -> UnitError {
+pub(crate) fn refuse(path: &Path, why: impl std::fmt::Display) -> UnitError {
     UnitError::Reward(RewardError::Load {
         message: format!("{}: {why}", path.display()),
     })

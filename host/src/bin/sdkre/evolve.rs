@@ -60,9 +60,19 @@ pub struct EvolveArgs {
     /// component, or a composition from `sdkre compose`).
     #[arg(long)]
     reward: Option<PathBuf>,
-    /// Start from the records of this knowledge base file (it is read, not changed).
+    /// Start from the records of this knowledge base file (it is read, not changed); its units
+    /// for the task feed the first prompt.
     #[arg(long)]
     kb: Option<PathBuf>,
+    /// Seed the knowledge base with units pulled from a registry (REGISTRY/REPO:TAG;
+    /// repeatable): signatures checked against --trust, units of another task recompiled for
+    /// this one. The seed is kept as kb_seed.json in the run directory.
+    #[arg(long = "kb-from", value_name = "REF")]
+    kb_from: Vec<String>,
+    #[command(flatten)]
+    trust: super::share::TrustArgs,
+    #[command(flatten)]
+    remote: super::share::RemoteArgs,
     /// A TOML or JSON EvolveConfig (flags override it).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -167,6 +177,40 @@ pub fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
 }
 
 /// Runs `sdkre evolve`.
+/// Pulls `--kb-from` units into `OUT/kb_seed.json` (after the records of `--kb`, if given).
+fn seed_from_registry(
+    a: &EvolveArgs,
+    c: &EvolveConfig,
+    out: &std::path::Path,
+) -> Result<PathBuf, Failure> {
+    if out.join("config.json").exists() {
+        return Err(Failure::usage(format!(
+            "{} already holds a run: resume it with `sdkre evolve --resume {}` or pick another --out",
+            out.display(),
+            out.display()
+        )));
+    }
+    let seed = out.join("kb_seed.json");
+    let base = match &c.kb_seed {
+        Some(k) => sdkre::core::kb::KnowledgeBase::load(k).map_err(|e| Failure::work("kb", e))?,
+        None => sdkre::core::kb::KnowledgeBase::default(),
+    };
+    base.save(&seed).map_err(|e| Failure::work("kb", e))?;
+    let opts = sdkre::share::registry::PullOptions {
+        trust: a.trust.trust()?,
+        allow_unsigned: a.trust.allow_unsigned,
+        task: Some(c.task.clone()),
+        transfer: true,
+        out_dir: out.join("units"),
+        remote: a.remote.remote(),
+    };
+    for r in &a.kb_from {
+        let v = super::share::pull_one(r, &seed, &opts)?;
+        super::share::print_pulled(&v, &seed);
+    }
+    Ok(seed)
+}
+
 pub fn run(a: EvolveArgs) -> Outcome {
     let (run, mut proposer) = match &a.resume {
         Some(dir) => {
@@ -183,6 +227,7 @@ pub fn run(a: EvolveArgs) -> Outcome {
                 || a.jobs.is_some()
                 || a.seed.is_some()
                 || a.kb.is_some()
+                || !a.kb_from.is_empty()
                 || a.reward.is_some()
                 || a.model.is_some()
                 || a.base_url.is_some()
@@ -199,12 +244,15 @@ pub fn run(a: EvolveArgs) -> Outcome {
             (run, proposer)
         }
         None => {
-            let c = config_from(&a)?;
+            let mut c = config_from(&a)?;
             // The proposer first: a run that cannot propose leaves no directory behind.
             let proposer = proposer_for(&c)?;
             let out = a.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/evolve-{}-{}", c.task, sdkre::core::kb::now()))
             });
+            if !a.kb_from.is_empty() {
+                c.kb_seed = Some(seed_from_registry(&a, &c, &out)?);
+            }
             (Run::create(&out, c).map_err(failure)?, proposer)
         }
     };

@@ -1,4 +1,5 @@
-//! `sdkre kb`: list, show, prune, export and import knowledge-base records, and share units.
+//! `sdkre kb`: list, show, prune, export and import knowledge-base records, and share units
+//! (as files here; through registries in `share.rs`).
 
 use std::path::{Path, PathBuf};
 
@@ -11,11 +12,14 @@ use sdkre::core::kb::{self, KnowledgeBase};
 /// `sdkre kb` subcommands.
 #[derive(Subcommand)]
 pub enum KbCmd {
-    /// Records by mean score.
+    /// Records by mean score; or, given REGISTRY/REPO, the units shared there.
     List {
+        /// A registry repository to list instead of a knowledge base.
+        #[arg(conflicts_with = "kb", required_unless_present = "kb")]
+        repo: Option<String>,
         /// The knowledge base file.
         #[arg(long)]
-        kb: PathBuf,
+        kb: Option<PathBuf>,
         /// Only this task's records.
         #[arg(long)]
         task: Option<String>,
@@ -83,6 +87,14 @@ pub enum KbCmd {
         #[arg(long)]
         kb: PathBuf,
     },
+    /// Push a unit to an OCI registry, signed (`kb push U.wasm REF`, or `kb push REF --kb F --unit NAME`).
+    Push(super::share::PushArgs),
+    /// Pull a unit from an OCI registry into a knowledge base, its signature checked.
+    Pull(super::share::PullArgs),
+    /// Push every record of a tier or better to a registry repository.
+    PushAll(super::share::PushAllArgs),
+    /// The units in a registry repository, filtered by task, name or score.
+    Search(super::share::SearchArgs),
     /// Merge another knowledge base file into this one.
     Import {
         /// The file to merge in.
@@ -115,11 +127,26 @@ fn kb_err(e: kb::KbError) -> Failure {
 pub fn run(k: KbCmd) -> Outcome {
     match k {
         KbCmd::List {
+            repo: Some(repo),
+            task,
+            json,
+            ..
+        } => super::share::search(super::share::SearchArgs {
+            repo,
+            task,
+            name: None,
+            min_score: None,
+            remote: Default::default(),
+            json,
+        }),
+        KbCmd::List {
+            repo: None,
             kb,
             task,
             top,
             json,
         } => {
+            let kb = kb.expect("clap requires --kb without a repository");
             let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
             let recs = base.top_k(task.as_deref(), top.unwrap_or(usize::MAX));
             if json {
@@ -235,6 +262,10 @@ pub fn run(k: KbCmd) -> Outcome {
             );
             Ok(())
         }
+        KbCmd::Push(a) => super::share::push(a),
+        KbCmd::Pull(a) => super::share::pull(a),
+        KbCmd::PushAll(a) => super::share::push_all(a),
+        KbCmd::Search(a) => super::share::search(a),
         KbCmd::Import { file, kb, json } => {
             let other = KnowledgeBase::load(&file).map_err(kb_err)?;
             let (added, merged) = kb::update(&kb, |b| b.merge(&other)).map_err(kb_err)?;

@@ -15,6 +15,7 @@ mod llm;
 mod play;
 mod report;
 mod score;
+mod share;
 mod task;
 mod train;
 
@@ -56,6 +57,9 @@ enum Command {
     /// Inspect and maintain a knowledge base.
     #[command(subcommand)]
     Kb(kb::KbCmd),
+    /// Make signing keys for shared units and manage the keys you trust.
+    #[command(subcommand)]
+    Key(share::KeyCmd),
     /// Train a PPO policy on a task with a sandboxed reward.
     Train(train::TrainArgs),
     /// Evaluate a trained policy.
@@ -129,6 +133,7 @@ fn run(command: Command) -> Outcome {
         Command::Decouple(a) => decouple::run(a),
         Command::Score(a) => score::run(a),
         Command::Kb(k) => kb::run(k),
+        Command::Key(k) => share::key(k),
         Command::Train(a) => train::run(a),
         Command::Play(a) => play::run(a),
         Command::Evolve(a) => evolve::run(a),

@@ -99,6 +99,27 @@ pub struct Record {
     pub first_found: Origin,
     /// Where it was last found.
     pub last_found: Origin,
+    /// Where a unit pulled from a registry came from (`kb pull`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shared: Option<Shared>,
+}
+
+/// The origin of a unit pulled from an OCI registry.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shared {
+    /// The reference it was pulled from (`registry/repo:tag`).
+    pub reference: String,
+    /// Its OCI manifest digest.
+    pub digest: String,
+    /// The trusted key's name that signed it; `None` when unsigned.
+    pub signer: Option<String>,
+    /// Taken without a signature (`--allow-unsigned`).
+    pub unsigned: bool,
+    /// The task it was scored on, when it was transferred to another task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transferred_from: Option<String>,
+    /// Seconds since the Unix epoch.
+    pub at: u64,
 }
 
 impl Record {
@@ -288,6 +309,7 @@ impl KnowledgeBase {
                 prompt_uses: 0,
                 first_found: f.origin.clone(),
                 last_found: f.origin.clone(),
+                shared: None,
             });
         }
         hash
@@ -373,6 +395,9 @@ impl KnowledgeBase {
                 r.prompt_uses += o.prompt_uses;
                 if o.first_found.at < r.first_found.at {
                     r.first_found = o.first_found.clone();
+                }
+                if r.shared.is_none() {
+                    r.shared = o.shared.clone();
                 }
                 if o.last_found.at > r.last_found.at {
                     r.last_found = o.last_found.clone();
