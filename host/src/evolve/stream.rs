@@ -2,7 +2,7 @@
 //! requests (an LLM endpoint asked without `n`), a candidate's checks, repair rounds and
 //! training start as soon as its own reply is in, instead of after all K replies.
 //!
-//! Two kinds of worker share one queue of work:
+//! Two groups of workers of the loop's one pool (`pool.rs`) share one board of work:
 //! - askers (the endpoint's `concurrency`) send the requests in the order they were queued: first
 //!   the candidates' proposals in candidate order, then each repair request as a check asks for
 //!   it;
@@ -15,16 +15,17 @@
 //! the whole iteration. Only the time the stages overlap changes.
 
 use std::collections::{BTreeMap, VecDeque};
-use std::sync::{Arc, Condvar, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use super::context::Ctx;
 use super::dir::{cand_dir, write_json};
 use super::executor::Work;
+use super::pool::{Board, run_groups};
 use super::propose::Reply;
 use super::repair::{Repaired, Thread};
 use super::{CandidateResult, Event, EvolveError, Run};
-use crate::proposers::{Asker, Message, Proposal, ProposeError};
+use crate::proposers::{Asker, Message};
 
 /// A request waiting for an asker.
 enum Ask {
@@ -65,6 +66,24 @@ pub(super) struct Timing {
     pub(super) first_training: Option<f64>,
 }
 
+/// What every worker of one streamed iteration reads.
+struct Stream<'a> {
+    ctx: &'a Ctx<'a>,
+    board: Board<Queues>,
+    asker: Arc<dyn Asker>,
+    /// Repair rounds per candidate, and whether replies are repaired at all.
+    rounds: u32,
+    repairs: bool,
+}
+
+fn fail(q: &mut Queues, e: EvolveError) {
+    q.error.get_or_insert(e);
+}
+
+fn stopped(q: &Queues) -> bool {
+    q.open == 0 || q.error.is_some() || crate::util::stop::requested()
+}
+
 impl Run {
     /// Iteration `i`'s candidates listed in `todo`, streamed: returns their results like the
     /// batch path's `execute`.
@@ -90,140 +109,19 @@ impl Run {
                 None => q.asks.push_back(Ask::Propose(j)),
             }
         }
-        let state = (Mutex::new(q), Condvar::new());
-        let fail = |q: &mut Queues, e: EvolveError| {
-            q.error.get_or_insert(e);
+        let st = Stream {
+            ctx,
+            board: Board::new(q),
+            asker,
+            rounds,
+            repairs,
         };
-        let stop = |q: &Queues| q.open == 0 || q.error.is_some() || crate::util::stop::requested();
-        let ask_one = |ask: &Ask| -> Result<Proposal, ProposeError> {
-            match ask {
-                Ask::Propose(_) => asker.ask(&prompt.messages),
-                Ask::Repair(_, messages) => asker.ask(messages),
-            }
-        };
-        std::thread::scope(|s| {
-            for _ in 0..asker.concurrency().min(todo.len().max(1)) {
-                s.spawn(|| {
-                    loop {
-                        let ask = {
-                            let mut q = state.0.lock().expect("lock");
-                            loop {
-                                if stop(&q) {
-                                    return;
-                                }
-                                if let Some(a) = q.asks.pop_front() {
-                                    break a;
-                                }
-                                q = state.1.wait(q).expect("lock");
-                            }
-                        };
-                        let answer = ask_one(&ask);
-                        let mut q = state.0.lock().expect("lock");
-                        q.last_answer = Some(Instant::now());
-                        match ask {
-                            Ask::Propose(j) => match self.save_proposal(i, j, answer) {
-                                Ok(Ok(r)) if repairs => {
-                                    q.built.push_back(Built::Talk(Thread::new(j, prompt, r)))
-                                }
-                                Ok(r) => q.built.push_back(Built::Plain(j, r)),
-                                Err(e) => fail(&mut q, e),
-                            },
-                            Ask::Repair(j, _) => {
-                                let mut t = q.waiting.remove(&j).expect("a waiting conversation");
-                                match self.take_answer(i, &mut t, answer) {
-                                    Ok(()) => q.built.push_back(Built::Talk(t)),
-                                    Err(e) => fail(&mut q, e),
-                                }
-                            }
-                        }
-                        state.1.notify_all();
-                    }
-                });
-            }
-            for _ in 0..self.jobs(todo.len()) {
-                s.spawn(|| {
-                    loop {
-                        let built = {
-                            let mut q = state.0.lock().expect("lock");
-                            loop {
-                                if stop(&q) {
-                                    return;
-                                }
-                                if let Some(b) = q.built.pop_front() {
-                                    break b;
-                                }
-                                q = state.1.wait(q).expect("lock");
-                            }
-                        };
-                        let (j, repaired) = match built {
-                            Built::Plain(j, reply) => (
-                                j,
-                                Repaired {
-                                    reply,
-                                    repairs: Vec::new(),
-                                },
-                            ),
-                            Built::Talk(mut t) => {
-                                let failing = if t.repairs.len() < rounds as usize {
-                                    self.check(&t.reply, prompt, ctx.target, ctx.tools.compiler)
-                                        .err()
-                                } else {
-                                    None
-                                };
-                                match failing {
-                                    None => (t.j, t.repaired()),
-                                    Some(e) => {
-                                        let opened = self.open_round(i, &mut t, e);
-                                        let mut q = state.0.lock().expect("lock");
-                                        match opened {
-                                            // Answered by an earlier run: checked again.
-                                            Ok(true) => q.built.push_back(Built::Talk(t)),
-                                            Ok(false) => {
-                                                q.asks.push_back(Ask::Repair(
-                                                    t.j,
-                                                    t.messages.clone(),
-                                                ));
-                                                q.waiting.insert(t.j, t);
-                                            }
-                                            Err(e) => fail(&mut q, e),
-                                        }
-                                        state.1.notify_all();
-                                        continue;
-                                    }
-                                }
-                            }
-                        };
-                        let work = Work {
-                            reply: repaired.reply,
-                            repairs: repaired.repairs,
-                        };
-                        let r = write_json(&cand_dir(&self.dir, i, j).join("work.json"), &work)
-                            .and_then(|()| {
-                                state
-                                    .0
-                                    .lock()
-                                    .expect("lock")
-                                    .first_training
-                                    .get_or_insert_with(Instant::now);
-                                self.candidate_stage(ctx, j, work, 1)
-                            });
-                        if let Ok(res) = &r {
-                            ctx.event(Event::Candidate(res));
-                        }
-                        let mut q = state.0.lock().expect("lock");
-                        match r {
-                            Ok(res) => {
-                                q.results.push((j, res));
-                                q.open -= 1;
-                            }
-                            Err(e) => fail(&mut q, e),
-                        }
-                        state.1.notify_all();
-                    }
-                });
-            }
-        });
-        let q = state.0.into_inner().expect("lock");
+        let askers = st.asker.concurrency().min(todo.len().max(1));
+        run_groups(&[
+            (askers, &|| self.ask_loop(&st)),
+            (self.jobs(todo.len()), &|| self.build_loop(&st)),
+        ]);
+        let q = st.board.into_inner();
         if let Some(e) = q.error {
             return Err(e);
         }
@@ -238,6 +136,110 @@ impl Run {
         let mut results = q.results;
         results.sort_by_key(|(j, _)| *j);
         Ok((results, timing))
+    }
+
+    /// An asker: sends the queued requests in order and queues each answer for a builder.
+    fn ask_loop(&self, st: &Stream<'_>) {
+        let (i, prompt) = (st.ctx.i, st.ctx.prompt);
+        while let Some(ask) = st.board.next(stopped, |q| q.asks.pop_front()) {
+            let answer = match &ask {
+                Ask::Propose(_) => st.asker.ask(&prompt.messages),
+                Ask::Repair(_, messages) => st.asker.ask(messages),
+            };
+            st.board.update(|q| {
+                q.last_answer = Some(Instant::now());
+                match ask {
+                    Ask::Propose(j) => match self.save_proposal(i, j, answer) {
+                        Ok(Ok(r)) if st.repairs => {
+                            q.built.push_back(Built::Talk(Thread::new(j, prompt, r)))
+                        }
+                        Ok(r) => q.built.push_back(Built::Plain(j, r)),
+                        Err(e) => fail(q, e),
+                    },
+                    Ask::Repair(j, _) => {
+                        let mut t = q.waiting.remove(&j).expect("a waiting conversation");
+                        match self.take_answer(i, &mut t, answer) {
+                            Ok(()) => q.built.push_back(Built::Talk(t)),
+                            Err(e) => fail(q, e),
+                        }
+                    }
+                }
+            });
+        }
+    }
+
+    /// A builder: checks each reply that came in, and either queues its repair request or,
+    /// once it compiles or its rounds are used up, trains it.
+    fn build_loop(&self, st: &Stream<'_>) {
+        while let Some(built) = st.board.next(stopped, |q| q.built.pop_front()) {
+            let (j, repaired) = match built {
+                Built::Plain(j, reply) => (
+                    j,
+                    Repaired {
+                        reply,
+                        repairs: Vec::new(),
+                    },
+                ),
+                Built::Talk(t) => match self.check_talk(st, t) {
+                    Some(done) => done,
+                    None => continue,
+                },
+            };
+            self.train_streamed(st, j, repaired);
+        }
+    }
+
+    /// A conversation's latest reply checked: the candidate to train, or `None` when a repair
+    /// round was opened (its request queued, or its saved answer queued to be checked again).
+    fn check_talk(&self, st: &Stream<'_>, mut t: Thread) -> Option<(u32, Repaired)> {
+        let ctx = st.ctx;
+        let failing = if t.repairs.len() < st.rounds as usize {
+            self.check(&t.reply, ctx.prompt, ctx.target, ctx.tools.compiler)
+                .err()
+        } else {
+            None
+        };
+        let e = match failing {
+            None => return Some((t.j, t.repaired())),
+            Some(e) => e,
+        };
+        let opened = self.open_round(ctx.i, &mut t, e);
+        st.board.update(|q| match opened {
+            // Answered by an earlier run: checked again.
+            Ok(true) => q.built.push_back(Built::Talk(t)),
+            Ok(false) => {
+                q.asks.push_back(Ask::Repair(t.j, t.messages.clone()));
+                q.waiting.insert(t.j, t);
+            }
+            Err(e) => fail(q, e),
+        });
+        None
+    }
+
+    /// Candidate `j` trained (its work recorded first), its result or error on the board.
+    fn train_streamed(&self, st: &Stream<'_>, j: u32, repaired: Repaired) {
+        let ctx = st.ctx;
+        let work = Work {
+            reply: repaired.reply,
+            repairs: repaired.repairs,
+        };
+        let r =
+            write_json(&cand_dir(&self.dir, ctx.i, j).join("work.json"), &work).and_then(|()| {
+                st.board.update(|q| {
+                    q.first_training.get_or_insert_with(Instant::now);
+                });
+                self.candidate_stage(ctx, j, work, 1)
+            });
+        if let Ok(res) = &r {
+            ctx.event(Event::Candidate(res));
+        }
+        st.board.update(|q| match r {
+            Ok(res) => {
+                q.results.push((j, res));
+                q.open -= 1;
+            }
+            Err(e) => fail(q, e),
+        });
     }
 
     /// Whether the run streams, and with what: a proposer with an [`Asker`], the loop's own

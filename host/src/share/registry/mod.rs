@@ -39,6 +39,22 @@ pub const WASM_MEDIA_TYPE: &str = "application/wasm";
 /// The signature layer's media type.
 pub const SIGNATURE_MEDIA_TYPE: &str = "application/vnd.sdkre.signature.v1+json";
 
+/// The WIT world a unit component exports (`wit/reward.wit`), named in its annotations.
+pub const UNIT_WORLD: &str = "sdkre:reward/unit@0.1.0";
+
+/// Refuses a unit whose annotations name another WIT world than this sdkre runs.
+pub fn check_world(
+    annotations: Option<&std::collections::BTreeMap<String, String>>,
+    reference: &str,
+) -> Result<(), ShareError> {
+    match annotations.and_then(|a| a.get("dev.sdkre.unit.world")) {
+        Some(w) if w != UNIT_WORLD => Err(ShareError::Layout(format!(
+            "{reference} is a component of the WIT world `{w}`; this sdkre runs `{UNIT_WORLD}`"
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Why sharing through a registry failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ShareError {
@@ -215,5 +231,28 @@ mod tests {
             unit_tag("tasks/my arm.toml", "u", "ab"),
             "tasks-my-arm-toml.u.ab"
         );
+    }
+
+    #[test]
+    fn a_unit_of_another_world_is_refused() {
+        let mut a = std::collections::BTreeMap::new();
+        assert!(check_world(Some(&a), "r").is_ok());
+        a.insert("dev.sdkre.unit.world".to_string(), UNIT_WORLD.to_string());
+        assert!(check_world(Some(&a), "r").is_ok());
+        a.insert(
+            "dev.sdkre.unit.world".to_string(),
+            "sdkre:reward/unit@0.2.0".into(),
+        );
+        let e = check_world(Some(&a), "r").unwrap_err();
+        assert_eq!(e.category(), "layout");
+        assert!(e.to_string().contains("sdkre:reward/unit@0.2.0"), "{e}");
+        // The name follows the contract's package and version.
+        let wit = include_str!("../../../../wit/reward.wit");
+        let (pkg, version) = UNIT_WORLD.split_once("/unit@").unwrap();
+        assert!(
+            wit.contains(&format!("package {pkg}@{version};")),
+            "{UNIT_WORLD}"
+        );
+        assert!(wit.contains("world unit {"));
     }
 }

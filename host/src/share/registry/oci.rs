@@ -328,6 +328,7 @@ pub fn push(
         ("dev.sdkre.unit.name", m.name.clone()),
         ("dev.sdkre.unit.task", m.task.clone()),
         ("dev.sdkre.unit.layout", m.layout_hash.clone()),
+        ("dev.sdkre.unit.world", super::UNIT_WORLD.to_string()),
         ("dev.sdkre.unit.score", format!("{:.4}", m.scores.score)),
         ("dev.sdkre.version", m.sdkre_version.clone()),
     ] {
@@ -430,6 +431,7 @@ pub fn pull(
             format!("not an sdkre unit (config `{}`)", m.config.media_type),
         )));
     }
+    super::check_world(m.annotations.as_ref(), reference)?;
     let [layer] = m.layers.as_slice() else {
         return Err(ShareError::Unit(crate::share::refuse(
             std::path::Path::new(reference),
