@@ -180,3 +180,47 @@ fn each_way_a_trainer_fails_is_its_own_error_with_its_stderr_and_the_loop_goes_o
     }
     assert!(run.join("summary.json").exists());
 }
+
+#[test]
+#[ignore = "needs the sdkre package and gymnasium: tests/pyvenv.sh"]
+fn compare_retrains_the_best_reward_with_the_trainer_the_search_used() {
+    // The toy file has only a [trainer] (no environment sdkre could step): the final figures
+    // come from the command too, its TPS the log's last (its iteration count, 640 / 64).
+    python();
+    let d = tmp();
+    let task = file("tests/gymnasium/toy-trainer.toml");
+    let out = d.path().join("cmp");
+    let o = gym_ok(&[
+        "compare",
+        "--task",
+        &task,
+        "--modes",
+        "sdkre",
+        "--seeds",
+        "1",
+        "--retrain",
+        "2",
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "640",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let run = out.join("sdkre-seed1");
+    let f = json(&run.join("final.json"));
+    assert_eq!(f["tps"], serde_json::json!([10.0, 10.0]), "{f}");
+    for r in 1..=2 {
+        let dir = run.join(format!("retrain_{r}"));
+        let said = std::fs::read_to_string(dir.join("trainer.out")).unwrap();
+        assert!(said.contains("640 steps"), "{said}");
+        assert_eq!(log_rows(&dir).len(), 10);
+        assert!(
+            !dir.join("policy.json").exists(),
+            "no PPO policy: the command trained it"
+        );
+    }
+    assert!(o.stdout.contains("| sdkre"), "{}", o.stdout);
+}

@@ -3,6 +3,18 @@
 //! fresh seeds and evaluated with deterministic actions (`final.json`); the table gives per mode
 //! the mean, standard deviation and n of those figures and Welch's t-test against `sdkre`.
 //! Everything is resumable: a finished run and a written final figure are never redone.
+//!
+//! Here: the settings, runs and table; `run.rs` the whole comparison, `retrain.rs` the final
+//! figures (by the trainer the search used), `correlate.rs` the correlations with the human
+//! reward.
+
+mod correlate;
+mod retrain;
+mod run;
+
+pub use correlate::correlate;
+pub use retrain::final_figure;
+pub use run::{ProposerFor, run_comparison};
 
 use std::path::{Path, PathBuf};
 
@@ -11,6 +23,65 @@ use serde::{Deserialize, Serialize};
 use super::{EvolveConfig, EvolveError, Mode, Schedule, Summary};
 use crate::core::score::Dim;
 use crate::core::stats::{Welch, mean, sample_std, welch};
+
+/// Why a comparison stopped: a category for `error[CATEGORY]` and a message.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct CompareError {
+    category: String,
+    /// What failed (a first line, then detail).
+    pub message: String,
+}
+
+impl CompareError {
+    /// An error of `category`.
+    pub fn new(category: &str, message: impl std::fmt::Display) -> CompareError {
+        CompareError {
+            category: category.into(),
+            message: message.to_string(),
+        }
+    }
+
+    /// The `error[CATEGORY]` name.
+    pub fn category(&self) -> &str {
+        &self.category
+    }
+
+    /// The error with how to go on: what finished is kept in `dir`.
+    fn kept(mut self, dir: &Path) -> CompareError {
+        self.message.push_str(&format!(
+            "\nevery finished search and figure is kept; `sdkre compare --resume {}` goes on from here",
+            dir.display()
+        ));
+        self
+    }
+}
+
+impl From<EvolveError> for CompareError {
+    fn from(e: EvolveError) -> CompareError {
+        CompareError::new(e.category(), &e)
+    }
+}
+
+/// A reward of a run opened in the sandbox (with the sandbox, which must outlive it).
+fn open(
+    path: &Path,
+    task: &str,
+    config: &EvolveConfig,
+) -> Result<(crate::share::Opened, crate::sandbox::Sandbox), CompareError> {
+    let sandbox = crate::sandbox::Sandbox::new()
+        .map_err(|e| CompareError::new(e.category(), e.to_string()))?;
+    let opened = crate::share::open_reward(
+        &path.to_string_lossy(),
+        task,
+        false,
+        &sandbox,
+        crate::compiler::Compiler::new,
+        config.limits.clone(),
+    )
+    .map_err(|e| CompareError::new(e.category(), e.to_string()))?;
+    Ok((opened, sandbox))
+}
 
 /// The modes a comparison knows: the four methods and the paper's ablations of SD-KRE.
 pub const MODES: &[&str] = &[
