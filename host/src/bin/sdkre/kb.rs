@@ -123,6 +123,34 @@ fn kb_err(e: kb::KbError) -> Failure {
     Failure::work("kb", e)
 }
 
+/// `kb list --kb FILE`: the records by mean score.
+fn list_local(kb: &Path, task: Option<&str>, top: Option<usize>, json: bool) -> Outcome {
+    let base = KnowledgeBase::load(kb).map_err(kb_err)?;
+    let recs = base.top_k(task, top.unwrap_or(usize::MAX));
+    if json {
+        print_json(&serde_json::to_value(&recs).expect("json"));
+    } else {
+        println!("{} record(s) in {}", base.len(), kb.display());
+        println!(
+            "{:<10} {:<14} {:<24} {:>6} {:>6}  {:<9} reuse",
+            "hash", "task", "unit", "S", "last", "tier"
+        );
+        for r in recs {
+            println!(
+                "{:<10} {:<14} {:<24} {:>6.3} {:>6.3}  {:<9} {}",
+                &r.hash[..10],
+                r.task,
+                r.name,
+                r.mean.score,
+                r.last.score,
+                r.tier().to_string(),
+                r.reuse_count
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `sdkre kb`.
 pub fn run(k: KbCmd) -> Outcome {
     match k {
@@ -145,33 +173,12 @@ pub fn run(k: KbCmd) -> Outcome {
             task,
             top,
             json,
-        } => {
-            let kb = kb.expect("clap requires --kb without a repository");
-            let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
-            let recs = base.top_k(task.as_deref(), top.unwrap_or(usize::MAX));
-            if json {
-                print_json(&serde_json::to_value(&recs).expect("json"));
-            } else {
-                println!("{} record(s) in {}", base.len(), kb.display());
-                println!(
-                    "{:<10} {:<14} {:<24} {:>6} {:>6}  {:<9} reuse",
-                    "hash", "task", "unit", "S", "last", "tier"
-                );
-                for r in recs {
-                    println!(
-                        "{:<10} {:<14} {:<24} {:>6.3} {:>6.3}  {:<9} {}",
-                        &r.hash[..10],
-                        r.task,
-                        r.name,
-                        r.mean.score,
-                        r.last.score,
-                        r.tier().to_string(),
-                        r.reuse_count
-                    );
-                }
-            }
-            Ok(())
-        }
+        } => list_local(
+            &kb.expect("clap requires --kb without a repository"),
+            task.as_deref(),
+            top,
+            json,
+        ),
         KbCmd::Show { id, kb, json } => {
             let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
             let r = find_record(&base, &id, &kb)?;
