@@ -263,6 +263,14 @@ fn kb_commands_round_trip_and_refuse_malformed_files() {
     }
     base.save(&kb).unwrap();
     let list = ok(&["kb", "list", "--kb", p(&kb)]).stdout;
+    // Neither a knowledge base nor a registry repository: told what it takes.
+    let o = run(&["kb", "list"]);
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("--kb FILE") && o.stderr.contains("REGISTRY/REPO"),
+        "{}",
+        o.stderr
+    );
     assert!(
         list.find("up").unwrap() < list.find("mid").unwrap(),
         "{list}"

@@ -15,7 +15,7 @@ pub enum KbCmd {
     /// Records by mean score; or, given REGISTRY/REPO, the units shared there.
     List {
         /// A registry repository to list instead of a knowledge base.
-        #[arg(conflicts_with = "kb", required_unless_present = "kb")]
+        #[arg(conflicts_with = "kb")]
         repo: Option<String>,
         /// The knowledge base file.
         #[arg(long)]
@@ -173,12 +173,12 @@ pub fn run(k: KbCmd) -> Outcome {
             task,
             top,
             json,
-        } => list_local(
-            &kb.expect("clap requires --kb without a repository"),
-            task.as_deref(),
-            top,
-            json,
-        ),
+        } => match kb {
+            Some(kb) => list_local(&kb, task.as_deref(), top, json),
+            None => Err(Failure::usage(
+                "kb list needs a knowledge base (--kb FILE) or a registry repository (REGISTRY/REPO)",
+            )),
+        },
         KbCmd::Show { id, kb, json } => {
             let base = KnowledgeBase::load(&kb).map_err(kb_err)?;
             let r = find_record(&base, &id, &kb)?;
