@@ -310,3 +310,24 @@ fn a_copy_of_a_built_in_task_file_keeps_its_human_reward_and_a_new_robot_has_non
     assert_eq!(o.code, 1, "{}", o.stderr);
     assert!(o.stderr.contains("no human reward"), "{}", o.stderr);
 }
+
+#[test]
+fn the_locomotion_metric_builds_for_the_ant_and_the_humanoid() {
+    // examples/metrics/locomotion.rs is a `play --reward` metric for both robots' policies.
+    let d = tmp();
+    for task in ["ant", "humanoid"] {
+        let out = d.path().join(format!("{task}.wasm"));
+        ok(&[
+            "build",
+            crate::util::root()
+                .join("examples/metrics/locomotion.rs")
+                .to_str()
+                .unwrap(),
+            "--task",
+            task,
+            "-o",
+            s(&out),
+        ]);
+        assert!(out.exists(), "{task}");
+    }
+}
