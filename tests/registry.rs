@@ -159,12 +159,7 @@ fn sd(cfg: &Path, args: &[&str], env: &[(&str, &str)]) -> Out {
     for (k, v) in env {
         c.env(k, v);
     }
-    let o = c.output().expect("run sdkre");
-    Out {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into(),
-        stderr: String::from_utf8_lossy(&o.stderr).into(),
-    }
+    c.output().expect("run sdkre").into()
 }
 
 fn sd_ok(cfg: &Path, args: &[&str]) -> Out {
@@ -187,6 +182,17 @@ fn refused(o: &Out, category: &str, needle: &str) {
     );
 }
 
+/// A test's directory with a configuration directory `cfg` whose default key `lab` is trusted,
+/// and a knowledge base `kb.json` of two cart-pole units.
+fn lab() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let d = tmp();
+    let cfg = d.path().join("cfg");
+    lab_key(&cfg);
+    let kb = d.path().join("kb.json");
+    kb_with_two_units(&kb);
+    (d, cfg, kb)
+}
+
 /// A signing key `lab` in `cfg` (the default key) and trusted in `cfg`'s default trust file.
 fn lab_key(cfg: &Path) {
     sd_ok(cfg, &["key", "new", "--name", "lab"]);
@@ -207,11 +213,7 @@ fn unit_values(wasm: &Path, rows: &[f32], n: usize) -> Vec<f32> {
 #[ignore = "needs docker-registry (.ci/run installs it)"]
 fn units_travel_through_a_real_registry_signed_and_compute_the_same() {
     let reg = Registry::start(None);
-    let d = tmp();
-    let cfg = d.path().join("cfg");
-    lab_key(&cfg);
-    let kb = d.path().join("kb.json");
-    kb_with_two_units(&kb);
+    let (d, cfg, kb) = lab();
     let repo = format!("{}/lab/units", reg.addr);
     let up = format!("{repo}:upright-v1");
 
@@ -348,11 +350,7 @@ fn units_travel_through_a_real_registry_signed_and_compute_the_same() {
 #[ignore = "needs docker-registry (.ci/run installs it)"]
 fn tampered_untrusted_unsigned_and_misfit_units_are_refused() {
     let reg = Registry::start(None);
-    let d = tmp();
-    let cfg = d.path().join("cfg");
-    lab_key(&cfg);
-    let kb = d.path().join("kb.json");
-    kb_with_two_units(&kb);
+    let (d, cfg, kb) = lab();
     let repo = format!("{}/lab/units", reg.addr);
     let kb2 = d.path().join("kb2.json");
 
@@ -575,11 +573,7 @@ fn credentials_come_from_the_environment_or_a_docker_config() {
         "bcrypt from python3's crypt: {hash}"
     );
     let reg = Registry::start(Some(&format!("lab:{}", hash.trim())));
-    let d = tmp();
-    let cfg = d.path().join("cfg");
-    lab_key(&cfg);
-    let kb = d.path().join("kb.json");
-    kb_with_two_units(&kb);
+    let (d, cfg, kb) = lab();
     let r = format!("{}/lab/units:upright", reg.addr);
     let push = [
         "kb",
@@ -617,11 +611,7 @@ fn credentials_come_from_the_environment_or_a_docker_config() {
 #[ignore = "needs docker-registry (.ci/run installs it)"]
 fn evolve_seeds_its_knowledge_base_from_a_registry() {
     let reg = Registry::start(None);
-    let d = tmp();
-    let cfg = d.path().join("cfg");
-    lab_key(&cfg);
-    let kb = d.path().join("kb.json");
-    kb_with_two_units(&kb);
+    let (d, cfg, kb) = lab();
     let r = format!("{}/lab/units:upright", reg.addr);
     sd_ok(
         &cfg,
@@ -817,13 +807,9 @@ fn lab_ca(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
 #[test]
 #[ignore = "needs docker-registry (.ci/run installs it)"]
 fn a_registry_on_https_is_trusted_through_a_lab_certificate_authority() {
-    let d = tmp();
+    let (d, cfg, kb) = lab();
     let (ca, cert, key) = lab_ca(d.path());
     let reg = Registry::start_with(None, Some((&cert, &key)));
-    let cfg = d.path().join("cfg");
-    lab_key(&cfg);
-    let kb = d.path().join("kb.json");
-    kb_with_two_units(&kb);
     let r = format!("{}/lab/units:upright", reg.addr);
     let push = [
         "kb",

@@ -83,14 +83,19 @@ pub struct Out {
     pub stderr: String,
 }
 
+impl From<std::process::Output> for Out {
+    fn from(o: std::process::Output) -> Out {
+        Out {
+            code: o.status.code().unwrap_or(-1),
+            stdout: String::from_utf8_lossy(&o.stdout).into(),
+            stderr: String::from_utf8_lossy(&o.stderr).into(),
+        }
+    }
+}
+
 /// Runs `sdkre` with arguments.
 pub fn run(args: &[&str]) -> Out {
-    let o = sdkre().args(args).output().expect("run sdkre");
-    Out {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into(),
-        stderr: String::from_utf8_lossy(&o.stderr).into(),
-    }
+    sdkre().args(args).output().expect("run sdkre").into()
 }
 
 /// Runs `sdkre` and insists it succeeds.

@@ -176,7 +176,6 @@ pub fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
     })
 }
 
-/// Runs `sdkre evolve`.
 /// Pulls `--kb-from` units into `OUT/kb_seed.json` (after the records of `--kb`, if given).
 fn seed_from_registry(
     a: &EvolveArgs,
@@ -211,8 +210,10 @@ fn seed_from_registry(
     Ok(seed)
 }
 
-pub fn run(a: EvolveArgs) -> Outcome {
-    let (run, mut proposer) = match &a.resume {
+/// The run to go on with: the one `--resume` names (no other flag allowed), or a new one made
+/// from the flags (its `--kb-from` units pulled first), with its proposer.
+fn open_or_create(a: &EvolveArgs) -> Result<(Run, Box<dyn Proposer>), Failure> {
+    Ok(match &a.resume {
         Some(dir) => {
             let others = a.iterations.is_some()
                 || a.samples.is_some()
@@ -244,18 +245,23 @@ pub fn run(a: EvolveArgs) -> Outcome {
             (run, proposer)
         }
         None => {
-            let mut c = config_from(&a)?;
+            let mut c = config_from(a)?;
             // The proposer first: a run that cannot propose leaves no directory behind.
             let proposer = proposer_for(&c)?;
             let out = a.out.clone().unwrap_or_else(|| {
                 PathBuf::from(format!("runs/evolve-{}-{}", c.task, sdkre::core::kb::now()))
             });
             if !a.kb_from.is_empty() {
-                c.kb_seed = Some(seed_from_registry(&a, &c, &out)?);
+                c.kb_seed = Some(seed_from_registry(a, &c, &out)?);
             }
             (Run::create(&out, c).map_err(failure)?, proposer)
         }
-    };
+    })
+}
+
+/// Runs `sdkre evolve`.
+pub fn run(a: EvolveArgs) -> Outcome {
+    let (run, mut proposer) = open_or_create(&a)?;
     sdkre::util::stop::install().map_err(|e| Failure::work("setup", e))?;
     let c = run.config.clone();
     let who = if c.mode == Mode::Human {

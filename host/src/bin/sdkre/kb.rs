@@ -20,6 +20,9 @@ pub enum KbCmd {
         /// The knowledge base file.
         #[arg(long)]
         kb: Option<PathBuf>,
+        /// How to reach the registry (with REPO).
+        #[command(flatten)]
+        remote: super::share::RemoteArgs,
         /// Only this task's records.
         #[arg(long)]
         task: Option<String>,
@@ -109,7 +112,7 @@ pub enum KbCmd {
 }
 
 /// A record by hash prefix, or else by unit name.
-fn find_record<'a>(
+pub(super) fn find_record<'a>(
     base: &'a KnowledgeBase,
     id: &str,
     kb: &Path,
@@ -158,13 +161,14 @@ pub fn run(k: KbCmd) -> Outcome {
             repo: Some(repo),
             task,
             json,
+            remote,
             ..
         } => super::share::search(super::share::SearchArgs {
             repo,
             task,
             name: None,
             min_score: None,
-            remote: Default::default(),
+            remote,
             json,
         }),
         KbCmd::List {
@@ -173,6 +177,7 @@ pub fn run(k: KbCmd) -> Outcome {
             task,
             top,
             json,
+            ..
         } => match kb {
             Some(kb) => list_local(&kb, task.as_deref(), top, json),
             None => Err(Failure::usage(

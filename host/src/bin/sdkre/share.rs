@@ -308,10 +308,7 @@ fn print_pushed(p: &serde_json::Value) {
 /// A record exported to a component in `dir`.
 fn export_record(kb: &Path, id: &str, dir: &Path) -> Result<PathBuf, Failure> {
     let base = KnowledgeBase::load(kb).map_err(|e| Failure::work("kb", e))?;
-    let r = base
-        .get(id)
-        .or_else(|| base.records.iter().find(|r| r.name == id))
-        .ok_or_else(|| Failure::work("kb", format!("no record `{id}` in {}", kb.display())))?;
+    let r = super::kb::find_record(&base, id, kb)?;
     let c = compiler().map_err(|e| Failure::work(e.category(), e))?;
     let out = dir.join(format!("{}.wasm", r.name));
     sdkre::share::export(r, &c, &out).map_err(|e| Failure::work(e.category(), e))?;

@@ -54,12 +54,19 @@ pub fn final_figure(
     let def =
         sdkre_tasks::resolve(&config.task).map_err(|e| CompareError::new("task", e.to_string()))?;
     let seeds = retrain_seeds(config.seed, cfg.retrain);
+    // A task file's own trainer takes the component, built once, and the unit names.
+    let command = match &def.trainer {
+        Some(trainer) => Some((trainer, command_reward(&def.spec, &best, dir, config)?)),
+        None => None,
+    };
     let mut tps = Vec::new();
     for (r, &seed) in seeds.iter().enumerate() {
         let out = dir.join(format!("retrain_{}", r + 1));
         let what = format!("{label}: retraining {}", r + 1);
-        let t = match &def.trainer {
-            Some(trainer) => by_command(trainer, &best, dir, config, &out, seed, &what)?,
+        let t = match &command {
+            Some((trainer, (wasm, units))) => {
+                by_command(trainer, wasm, units, config, &out, seed, &what)?
+            }
             None => by_ppo(&best, config, cfg, &out, seed, &what)?,
         };
         note(&format!(
@@ -108,40 +115,48 @@ fn by_ppo(
     Ok(played.tps)
 }
 
+/// The best reward as the component a trainer command takes (`best_reward.wasm`, compiled once)
+/// and its unit names.
+fn command_reward(
+    spec: &sdkre_tasks::TaskSpec,
+    best: &Path,
+    dir: &Path,
+    config: &EvolveConfig,
+) -> Result<(PathBuf, Vec<String>), CompareError> {
+    let wasm = dir.join("best_reward.wasm");
+    if !wasm.exists() {
+        let src = std::fs::read_to_string(best)
+            .map_err(|e| CompareError::new("io", format!("{}: {e}", best.display())))?;
+        let compiled = crate::compiler::Compiler::new()
+            .and_then(|c| c.compile_text(&src, &crate::compiler::Target::of(spec)))
+            .map_err(|e| CompareError::new(e.category(), format!("{}: {e}", best.display())))?;
+        crate::util::atomic::write(&wasm, &compiled.wasm)
+            .map_err(|e| CompareError::new("io", format!("{}: {e}", wasm.display())))?;
+    }
+    let units = super::open(&wasm, &config.task, config)?.0.units();
+    Ok((wasm, units))
+}
+
 /// One retraining by the task file's own trainer: its log's last TPS.
 fn by_command(
     trainer: &sdkre_tasks::Trainer,
-    best: &Path,
-    dir: &Path,
+    wasm: &Path,
+    units: &[String],
     config: &EvolveConfig,
     out: &Path,
     seed: u64,
     what: &str,
 ) -> Result<f64, CompareError> {
-    let wasm = dir.join("best_reward.wasm");
-    if !wasm.exists() {
-        let src = std::fs::read_to_string(best)
-            .map_err(|e| CompareError::new("io", format!("{}: {e}", best.display())))?;
-        let spec = sdkre_tasks::resolve(&config.task)
-            .map_err(|e| CompareError::new("task", e.to_string()))?
-            .spec;
-        let compiled = crate::compiler::Compiler::new()
-            .and_then(|c| c.compile_text(&src, &crate::compiler::Target::of(&spec)))
-            .map_err(|e| CompareError::new(e.category(), format!("{what}: {e}")))?;
-        crate::util::atomic::write(&wasm, &compiled.wasm)
-            .map_err(|e| CompareError::new("io", format!("{}: {e}", wasm.display())))?;
-    }
-    let units = super::open(&wasm, &config.task, config)?.0.units();
     std::fs::create_dir_all(out)
         .map_err(|e| CompareError::new("io", format!("{}: {e}", out.display())))?;
     let rows = trainer::command::CommandRun {
         trainer,
         task: &config.task,
-        reward: &wasm,
+        reward: wasm,
         out,
         steps: config.train.steps,
         seed,
-        units: &units,
+        units,
     }
     .run()
     .map_err(|e| CompareError::new(e.category(), format!("{what}: {e}")))?;

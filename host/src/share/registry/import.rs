@@ -56,18 +56,15 @@ pub fn pull_into_kb(
     let m = &p.manifest;
     let target = o.task.clone().unwrap_or_else(|| m.task.clone());
     let spec = crate::share::spec_of(&target)?;
-    let stem = format!("{}-{}", m.name, &m.content_hash[..12]);
-    let src_path = o.out_dir.join(format!("{stem}.wasm"));
-    write_unit(&src_path, m, &p.wasm)?;
-    let limits = SandboxLimits::default();
     let other_task = spec.name != m.task;
-    if !other_task && spec.layout().hash != m.layout_hash {
+    let layout = spec.layout().hash;
+    if !other_task && layout != m.layout_hash {
         return Err(ShareError::Layout(format!(
             "{reference}: unit `{}` was built for {}'s layout {}, this task's layout is {} (its rows changed since)",
             m.name,
             m.task,
             &m.layout_hash[..12.min(m.layout_hash.len())],
-            &spec.layout().hash[..12]
+            &layout[..12]
         )));
     }
     if other_task && !o.transfer {
@@ -77,8 +74,18 @@ pub fn pull_into_kb(
             m.name, m.task, spec.name, m.task, spec.name, spec.name
         )));
     }
-    // The component as shared must pass the sandbox's load checks for its own task.
-    open_unit(&src_path, &m.task, sandbox, limits.clone())?;
+    // The component as shared must pass the sandbox's load checks for its own task; one that
+    // does not leaves no file behind.
+    let src_path = o
+        .out_dir
+        .join(format!("{}-{}.wasm", m.name, &m.content_hash[..12]));
+    write_unit(&src_path, m, &p.wasm)?;
+    let limits = SandboxLimits::default();
+    if let Err(e) = open_unit(&src_path, &m.task, sandbox, limits.clone()) {
+        let _ = std::fs::remove_file(&src_path);
+        let _ = std::fs::remove_file(manifest_path(&src_path));
+        return Err(e.into());
+    }
     let shared = Shared {
         reference: p.reference.clone(),
         digest: p.digest.clone(),

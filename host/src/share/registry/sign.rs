@@ -185,6 +185,20 @@ struct TrustFile {
     key: Vec<TrustedKey>,
 }
 
+impl TrustFile {
+    /// The file at `path`; `None` when there is none.
+    fn read(path: &Path) -> Result<Option<TrustFile>, ShareError> {
+        let text = match std::fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(ShareError::Trust(format!("{}: {e}", path.display()))),
+        };
+        toml::from_str(&text)
+            .map(Some)
+            .map_err(|e| ShareError::Trust(format!("{}: not a trust file: {e}", path.display())))
+    }
+}
+
 /// The public keys whose signatures are accepted.
 #[derive(Clone, Debug, Default)]
 pub struct Trust {
@@ -196,18 +210,7 @@ pub struct Trust {
 impl Trust {
     /// Reads a trust file; a missing file is an empty trust (nothing signed is accepted).
     pub fn load(path: &Path) -> Result<Trust, ShareError> {
-        let text = match std::fs::read_to_string(path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                return Ok(Trust {
-                    keys: Vec::new(),
-                    source: Some(path.into()),
-                });
-            }
-            Err(e) => return Err(ShareError::Trust(format!("{}: {e}", path.display()))),
-        };
-        let f: TrustFile = toml::from_str(&text)
-            .map_err(|e| ShareError::Trust(format!("{}: not a trust file: {e}", path.display())))?;
+        let f = TrustFile::read(path)?.unwrap_or_default();
         let mut keys = Vec::new();
         for k in f.key {
             let v = verifying_key(&k.public).ok_or_else(|| {
@@ -235,13 +238,7 @@ impl Trust {
         verifying_key(&key.public).ok_or_else(|| {
             ShareError::Trust(format!("key `{}` is not an ed25519 public key", key.name))
         })?;
-        let mut f: TrustFile = match std::fs::read_to_string(path) {
-            Ok(t) => toml::from_str(&t).map_err(|e| {
-                ShareError::Trust(format!("{}: not a trust file: {e}", path.display()))
-            })?,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => TrustFile::default(),
-            Err(e) => return Err(ShareError::Trust(format!("{}: {e}", path.display()))),
-        };
+        let mut f = TrustFile::read(path)?.unwrap_or_default();
         if f.key.iter().any(|k| k.public == key.public) {
             return Ok(false);
         }
@@ -257,11 +254,8 @@ impl Trust {
 
     /// Reads the public keys of a `NAME.pub.toml` (or any trust file).
     pub fn read_public(path: &Path) -> Result<Vec<TrustedKey>, ShareError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ShareError::Input(format!("cannot read {}: {e}", path.display())))?;
-        let f: TrustFile = toml::from_str(&text).map_err(|e| {
-            ShareError::Trust(format!("{}: not a public key file: {e}", path.display()))
-        })?;
+        let f = TrustFile::read(path)?
+            .ok_or_else(|| ShareError::Input(format!("no such file: {}", path.display())))?;
         if f.key.is_empty() {
             return Err(ShareError::Trust(format!(
                 "{}: holds no [[key]]",
