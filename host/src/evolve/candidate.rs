@@ -1,7 +1,7 @@
-//! Stage 3 of an iteration, once per candidate: decouple → compile → train → score. Every way a
-//! candidate can fail is recorded in its `result.json` with its stage and category, and the
-//! loop goes on; a reward that trains but cannot be decoupled keeps its fitness and says why it
-//! has no scored units.
+//! Stage 3 of an iteration, once per candidate: decouple → compile → (train, by the executor's
+//! rungs: [`super::executor`]) → score. Every way a candidate can fail is recorded in its
+//! `result.json` with its stage and category, and the loop goes on; a reward that trains but
+//! cannot be decoupled keeps its fitness and says why it has no scored units.
 
 use std::path::Path;
 use std::time::Instant;
@@ -11,7 +11,7 @@ use super::dir::{cand_dir, write_bytes, write_json};
 use super::executor::Work;
 use super::propose::ReplyText;
 use super::{
-    CandidateError, CandidateResult, Event, EvolveError, Mode, Run, ScoredUnit, Stage, StageTimes,
+    CandidateError, CandidateResult, EvolveError, Mode, Run, ScoredUnit, Stage, StageTimes,
 };
 use crate::compiler::normalize::{Context, KnownUnit, Normalized, normalize};
 use crate::compiler::{Compiler, Target};
@@ -19,7 +19,6 @@ use crate::core::decouple::Decoupled;
 use crate::core::score::LogRow;
 use crate::proposers::UnitRef;
 use crate::reward::RewardFn;
-use crate::trainer::RunFiles;
 
 /// What a candidate's reward is, ready to train.
 pub(super) struct Ready {
@@ -121,20 +120,6 @@ pub(super) fn error(stage: Stage, category: &str, message: impl ToString) -> Can
 }
 
 impl Run {
-    /// Candidate `j` of the iteration from its work: its result, written to `result.json`.
-    pub(super) fn candidate_stage(
-        &self,
-        ctx: &Ctx<'_>,
-        j: u32,
-        work: Work,
-        threads: usize,
-    ) -> Result<CandidateResult, EvolveError> {
-        let cdir = cand_dir(&self.dir, ctx.i, j);
-        let (mut res, ready) = self.begin_candidate(ctx, j, work)?;
-        let outcome = ready.and_then(|r| self.train_and_score(ctx, &cdir, j, threads, r, &mut res));
-        self.end_candidate(&cdir, res, outcome)
-    }
-
     /// A candidate's result so far and its reward ready to train (decoupled, compiled and
     /// loaded), or why it cannot train.
     pub(super) fn begin_candidate(
@@ -269,63 +254,6 @@ impl Run {
             .map_err(|e| error(Stage::Load, e.category(), e)))
     }
 
-    /// Train PPO (or the task file's own trainer) on the reward, take the fitness from the
-    /// log, and score the units.
-    fn train_and_score(
-        &self,
-        ctx: &Ctx<'_>,
-        cdir: &Path,
-        j: u32,
-        threads: usize,
-        mut ready: Ready,
-        res: &mut CandidateResult,
-    ) -> Result<(), CandidateError> {
-        let t = Instant::now();
-        let train_cfg = self.training_config(ctx.i, j, threads);
-        if let Some(trainer) = ctx.trainer {
-            // The task file's own trainer trains it: a process, its log checked row by row.
-            let rows = crate::trainer::command::CommandRun {
-                trainer,
-                task: &self.config.task,
-                reward: &cdir.join("reward.wasm"),
-                out: cdir,
-                steps: train_cfg.steps,
-                seed: train_cfg.seed,
-                units: ready.reward.units(),
-            }
-            .run();
-            res.times.train += t.elapsed().as_secs_f64();
-            let rows = rows.map_err(|e| error(Stage::Train, e.category(), e))?;
-            self.finish_rows(&ready, rows, 0, res);
-            return Ok(());
-        }
-        ctx.event(Event::Training {
-            candidate: j,
-            iterations: train_cfg.iterations(),
-        });
-        // A candidate that stops is trained again on resume: no optimiser state to keep.
-        let files = RunFiles {
-            resumable: false,
-            dir: cdir.to_path_buf(),
-        };
-        let trained = crate::trainer::train(
-            &train_cfg,
-            ready.reward.as_mut(),
-            "reward.wasm",
-            Some(&files),
-            &mut |row| {
-                ctx.event(Event::TrainStep {
-                    candidate: j,
-                    tps: row.tps,
-                });
-            },
-        );
-        res.times.train += t.elapsed().as_secs_f64();
-        let report = trained.map_err(|e| error(Stage::Train, e.category(), e))?;
-        self.finish_candidate(&ready, &report, res);
-        Ok(())
-    }
-
     /// The training settings of candidate `j` of iteration `i`, its physics on `threads`.
     pub(super) fn training_config(
         &self,
@@ -355,7 +283,7 @@ impl Run {
 
     /// [`Run::finish_candidate`] from the rows of a training log, and the reward calls it
     /// retried.
-    fn finish_rows(
+    pub(super) fn finish_rows(
         &self,
         ready: &Ready,
         rows: Vec<LogRow>,

@@ -161,6 +161,15 @@ impl SearchConfig {
             .collect()
     }
 
+    /// The rungs a candidate trains through, as iterations of a budget of `iterations`: the full
+    /// schedule is one rung at the whole budget; halving is [`SearchConfig::rung_iterations`].
+    pub fn plan(&self, iterations: u64) -> Vec<u64> {
+        match self.schedule {
+            Schedule::Full => vec![iterations],
+            Schedule::Halving => self.rung_iterations(iterations),
+        }
+    }
+
     /// Candidates kept of `alive` at a rung.
     pub fn kept(&self, alive: usize) -> usize {
         ((alive as f64 * self.keep).ceil() as usize).clamp(1, alive.max(1))

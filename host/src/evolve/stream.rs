@@ -24,7 +24,7 @@ use super::executor::Work;
 use super::pool::{Board, run_groups};
 use super::propose::Reply;
 use super::repair::{Repaired, Thread};
-use super::{CandidateResult, Event, EvolveError, Run};
+use super::{CandidateResult, EvolveError, Run};
 use crate::proposers::{Asker, Message};
 
 /// A request waiting for an asker.
@@ -230,9 +230,6 @@ impl Run {
                 });
                 self.candidate_stage(ctx, j, work, 1)
             });
-        if let Ok(res) = &r {
-            ctx.event(Event::Candidate(res));
-        }
         st.board.update(|q| match r {
             Ok(res) => {
                 q.results.push((j, res));

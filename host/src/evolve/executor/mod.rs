@@ -5,18 +5,16 @@
 //! that in threads of this process; the Slurm executor ([`slurm`]) submits each candidate as a
 //! job running `sdkre candidate DIR ITER CAND` on a node that shares the run directory.
 
-mod halving;
-mod local;
+mod rungs;
 mod slurm;
-mod slurm_halving;
+mod slurm_rungs;
 
-pub use halving::Rungs;
+pub use rungs::Rungs;
 
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::config::Schedule;
 use super::context::{Ctx, Tools};
 use super::dir::{cand_dir, io, iter_dir, read_json, write_json};
 use super::propose::ReplyText;
@@ -117,12 +115,40 @@ impl Run {
             write_json(&cand_dir(&self.dir, ctx.i, j).join("work.json"), &w)?;
             work.push((j, w));
         }
-        match (self.config.executor.kind, self.config.search.schedule) {
-            (ExecutorKind::Local, Schedule::Full) => self.run_local(ctx, work),
-            (ExecutorKind::Local, Schedule::Halving) => self.run_halving(ctx, work),
-            (ExecutorKind::Slurm, Schedule::Full) => self.run_slurm(ctx.i, work, ctx.tools.events),
-            (ExecutorKind::Slurm, Schedule::Halving) => self.run_slurm_halving(ctx, work),
+        let plan = self.config.search.plan(self.config.train.iterations());
+        match self.config.executor.kind {
+            ExecutorKind::Local => {
+                let jobs = self.jobs(work.len());
+                self.run_rungs(ctx, work, &plan, jobs, 1)
+            }
+            ExecutorKind::Slurm => self.run_slurm_rungs(ctx, work, &plan),
         }
+    }
+
+    /// Candidates trained at once, of `n`: `jobs`, or one per core.
+    pub(super) fn jobs(&self, n: usize) -> usize {
+        if self.config.jobs == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            self.config.jobs
+        }
+        .min(n.max(1))
+    }
+
+    /// Candidate `j` trained alone to the whole budget (a one-rung plan), its physics on
+    /// `threads`: what a streamed reply and a Slurm job of the full schedule run.
+    pub(super) fn candidate_stage(
+        &self,
+        ctx: &Ctx<'_>,
+        j: u32,
+        work: Work,
+        threads: usize,
+    ) -> Result<CandidateResult, EvolveError> {
+        let plan = [self.config.train.iterations()];
+        let mut out = self.run_rungs(ctx, vec![(j, work)], &plan, 1, threads)?;
+        Ok(out.pop().expect("one candidate, one result").1)
     }
 
     /// Candidate `j` of iteration `i` from its files (what `sdkre candidate` runs): its result,

@@ -134,20 +134,6 @@ fn shell_quote(s: &str) -> String {
 }
 
 impl Run {
-    pub(super) fn run_slurm(
-        &self,
-        i: u32,
-        work: Vec<(u32, Work)>,
-        events: &(dyn Fn(Event<'_>) + Sync),
-    ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
-        let js: Vec<u32> = work.iter().map(|(j, _)| *j).collect();
-        Ok(self
-            .slurm_wave(i, &js, None, events)?
-            .into_iter()
-            .filter_map(|(j, r)| r.map(|r| (j, r)))
-            .collect())
-    }
-
     /// One job per candidate of `js`, each training to `until` iterations (a rung of successive
     /// halving; none: the whole budget), until every job has ended: each candidate's result, or
     /// none for one that reached its rung and goes on.
@@ -172,7 +158,7 @@ impl Run {
                 continue;
             }
             if let Some(to) = until
-                && super::slurm_halving::reached(&self.dir, i, *j, to)?.is_some()
+                && super::slurm_rungs::reached(&self.dir, i, *j, to)?.is_some()
             {
                 results.push((*j, None));
                 continue;
@@ -351,7 +337,7 @@ impl Run {
                 return Ok(Some(r));
             }
             if let Some(to) = rec.until
-                && super::slurm_halving::reached(&self.dir, i, j, to)?.is_some()
+                && super::slurm_rungs::reached(&self.dir, i, j, to)?.is_some()
             {
                 return Ok(None);
             }

@@ -1,6 +1,8 @@
-//! Successive halving on the Slurm executor: one job per rung and candidate.
+//! Every schedule on the Slurm executor: one job per rung and candidate, through the same plan of
+//! rungs as the local executor ([`super::rungs`]). The full schedule's one rung is a job per
+//! candidate running `sdkre candidate DIR ITER CAND` (the whole budget, no checkpoints kept).
 //!
-//! Each job runs `sdkre candidate DIR ITER CAND --until N`, which trains the candidate from its
+//! Under successive halving, each job runs `sdkre candidate DIR ITER CAND --until N`, which trains the candidate from its
 //! checkpoint (`state.json`; none at the first rung) to `N` iterations, checkpoints, and writes
 //! `rung.json` (the iterations and the TPS reached), or at the last rung its `result.json`. The
 //! coordinator ranks the candidates at each rung as the local schedule does
@@ -13,11 +15,10 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::Work;
-use super::halving::{Checkpoint, Rungs, split_rung};
-use crate::evolve::candidate::error;
+use super::rungs::{Checkpoint, Entry, Rung, Rungs, Step, split_rung};
 use crate::evolve::context::Ctx;
 use crate::evolve::dir::{cand_dir, io, iter_dir, read_json, read_result, write_json};
-use crate::evolve::{CandidateResult, Event, EvolveError, Run, Stage};
+use crate::evolve::{CandidateResult, Event, EvolveError, Run};
 
 /// `cand_MM/rung.json`: how far a rung job trained the candidate.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,18 +41,24 @@ pub(super) fn reached(
 }
 
 impl Run {
-    /// The iteration's candidates by successive halving, one Slurm job per rung and candidate.
-    pub(super) fn run_slurm_halving(
+    /// The iteration's candidates through `plan` (iterations per rung), one Slurm job per rung
+    /// and candidate.
+    pub(super) fn run_slurm_rungs(
         &self,
         ctx: &Ctx<'_>,
         work: Vec<(u32, Work)>,
+        plan: &[u64],
     ) -> Result<Vec<(u32, CandidateResult)>, EvolveError> {
         let i = ctx.i;
         let search = &self.config.search;
         let rungs_file = iter_dir(&self.dir, i).join("rungs.json");
-        let until = search.rung_iterations(self.config.train.iterations());
+        let staged = plan.len() > 1;
         let all: Vec<u32> = work.iter().map(|(j, _)| *j).collect();
-        let mut rungs = Rungs::load(&rungs_file, &until, all.clone())?;
+        let mut rungs = if staged {
+            Rungs::load(&rungs_file, plan, all.clone())?
+        } else {
+            Rungs::fresh(plan, all.clone())
+        };
         let mut out: BTreeMap<u32, CandidateResult> = BTreeMap::new();
         // Stopped at an earlier rung (or failed there) before this process last stopped.
         for &j in all.iter().filter(|j| !rungs.alive.contains(j)) {
@@ -62,11 +69,13 @@ impl Run {
             out.insert(j, r);
         }
         let mut alive = rungs.alive.clone();
-        for r in rungs.done..until.len() {
-            let to = until[r];
-            let last = r + 1 == until.len();
+        for r in rungs.done..plan.len() {
+            let to = plan[r];
+            let last = r + 1 == plan.len();
             let mut trained = Vec::new();
-            for (j, res) in self.slurm_wave(i, &alive, Some(to), ctx.tools.events)? {
+            // A one-rung plan's jobs train the whole budget as `sdkre candidate` does alone.
+            let job_until = staged.then_some(to);
+            for (j, res) in self.slurm_wave(i, &alive, job_until, ctx.tools.events)? {
                 match res {
                     // The last rung's results, and the candidates that failed on the way.
                     Some(res) => {
@@ -95,7 +104,9 @@ impl Run {
             alive.sort_unstable();
             rungs.done = r + 1;
             rungs.alive = alive.clone();
-            write_json(&rungs_file, &rungs)?;
+            if staged {
+                write_json(&rungs_file, &rungs)?;
+            }
         }
         Ok(out.into_iter().collect())
     }
@@ -112,11 +123,7 @@ impl Run {
         let wpath = cdir.join("work.json");
         let w: Work = read_json(&wpath)?
             .ok_or_else(|| io("missing: the candidate's work was not written", &wpath))?;
-        let (res, ready) = self.begin_candidate(ctx, j, w)?;
-        match ready {
-            Ok(ready) => self.finish_stopped_at(&cdir, res, &ready, rung),
-            Err(e) => self.end_candidate(&cdir, res, Err(e)),
-        }
+        self.score_stopped(ctx, j, w, rung)
     }
 
     /// What `sdkre candidate DIR ITER CAND --until N` runs: candidate `j` trained from its
@@ -131,45 +138,26 @@ impl Run {
         until: u64,
         w: Work,
     ) -> Result<Option<CandidateResult>, EvolveError> {
-        let cdir = cand_dir(&self.dir, ctx.i, j);
-        let (mut res, ready) = self.begin_candidate(ctx, j, w)?;
-        let mut ready = match ready {
-            Ok(r) => r,
-            Err(e) => return self.end_candidate(&cdir, res, Err(e)).map(Some),
-        };
+        let plan = self.config.search.plan(self.config.train.iterations());
         // Past the first rung a checkpoint must be there.
-        let first = self
-            .config
-            .search
-            .rung_iterations(self.config.train.iterations())
-            .first()
-            .copied()
-            .unwrap_or(until);
-        let from = if until > first {
+        let from = if plan.first().is_some_and(|&first| until > first) {
             Checkpoint::Required
         } else {
             Checkpoint::IfThere
         };
-        let t = std::time::Instant::now();
-        let session = self.start_or_resume(ctx, j, threads, &ready, from, &mut res);
-        let trained = session.and_then(|mut s| {
-            s.advance(ready.reward.as_mut(), until, &mut |_| {})
-                .map(|()| s)
-        });
-        res.times.train += t.elapsed().as_secs_f64();
-        let session = match trained {
-            Ok(s) => s,
-            Err(e) => {
-                let e = error(Stage::Train, e.category(), e);
-                return self.end_candidate(&cdir, res, Err(e)).map(Some);
-            }
+        let rung = Rung {
+            to: until,
+            last: until >= self.config.train.iterations(),
+            staged: true,
+            threads,
         };
-        if until >= self.config.train.iterations() {
-            self.finish_candidate(&ready, &session.report(), &mut res);
-            return self.end_candidate(&cdir, res, Ok(())).map(Some);
+        match self.rung_step(ctx, Entry::New(j, w, from), rung)? {
+            Step::Reached(l, tps) => {
+                let path = cand_dir(&self.dir, ctx.i, l.j()).join("rung.json");
+                write_json(&path, &RungRecord { until, tps })?;
+                Ok(None)
+            }
+            Step::Finished(_, res, _) | Step::Ended(_, res) => Ok(Some(res)),
         }
-        let tps = session.log().last().map(|r| r.tps);
-        write_json(&cdir.join("rung.json"), &RungRecord { until, tps })?;
-        Ok(None)
     }
 }
