@@ -25,6 +25,7 @@ mod report;
 mod robots;
 mod run_lock;
 mod sandbox;
+mod screen;
 mod slurm;
 mod streaming;
 mod trainer_command;

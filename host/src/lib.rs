@@ -61,6 +61,7 @@ pub mod render;
 pub mod report;
 pub mod reward;
 pub mod sandbox;
+pub mod screen;
 pub mod share;
 pub mod trainer;
 pub mod util;

@@ -65,9 +65,80 @@ pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
     (sxx > 0.0 && syy > 0.0).then(|| sxy / (sxx * syy).sqrt())
 }
 
+/// The ranks of `x` from 1, ties given the mean of the ranks they span.
+pub fn ranks(x: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..x.len()).collect();
+    order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
+    let mut r = vec![0.0; x.len()];
+    let mut k = 0;
+    while k < order.len() {
+        let mut end = k + 1;
+        while end < order.len() && x[order[end]] == x[order[k]] {
+            end += 1;
+        }
+        // Positions k..end (0-based) are ranks k+1..=end.
+        let mean_rank = (k + 1 + end) as f64 / 2.0;
+        for &i in &order[k..end] {
+            r[i] = mean_rank;
+        }
+        k = end;
+    }
+    r
+}
+
+/// Spearman's rank correlation (Pearson's of the tie-averaged ranks); `None` as [`pearson`].
+pub fn spearman(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() {
+        return None;
+    }
+    pearson(&ranks(x), &ranks(y))
+}
+
+/// Kendall's tau-b (ties on either side corrected); `None` for fewer than two pairs or a side
+/// that is all ties.
+pub fn kendall(x: &[f64], y: &[f64]) -> Option<f64> {
+    if x.len() != y.len() || x.len() < 2 {
+        return None;
+    }
+    let (mut concordant, mut discordant, mut tied_x, mut tied_y) = (0i64, 0i64, 0i64, 0i64);
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let dx = x[i].total_cmp(&x[j]) as i64;
+            let dy = y[i].total_cmp(&y[j]) as i64;
+            match (dx, dy) {
+                (0, 0) => {}
+                (0, _) => tied_x += 1,
+                (_, 0) => tied_y += 1,
+                _ if dx == dy => concordant += 1,
+                _ => discordant += 1,
+            }
+        }
+    }
+    let nx = (concordant + discordant + tied_x) as f64;
+    let ny = (concordant + discordant + tied_y) as f64;
+    (nx > 0.0 && ny > 0.0).then(|| (concordant - discordant) as f64 / (nx * ny).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // scipy 1.17's `spearmanr(x, y).statistic` and `kendalltau(x, y).statistic` (tau-b).
+    #[test]
+    fn rank_correlations_match_scipy_with_ties() {
+        let x = [1.0, 2.0, 2.0, 4.0, 5.0, 3.5];
+        let y = [2.0, 1.0, 3.0, 3.0, 6.0, 0.5];
+        close(spearman(&x, &y).unwrap(), 0.4852941176470589);
+        close(kendall(&x, &y).unwrap(), 0.35714285714285715);
+        let (a, b) = ([3.0, 1.0, 4.0, 1.5, 5.0], [30.0, 10.0, 40.0, 15.0, 50.0]);
+        close(spearman(&a, &b).unwrap(), 1.0);
+        close(kendall(&a, &b).unwrap(), 1.0);
+        let rev: Vec<f64> = b.iter().map(|v| -v).collect();
+        close(kendall(&a, &rev).unwrap(), -1.0);
+        assert_eq!(ranks(&[2.0, 1.0, 2.0]), [2.5, 1.0, 2.5]);
+        assert_eq!(kendall(&[1.0, 1.0], &[1.0, 2.0]), None);
+        assert_eq!(spearman(&[1.0], &[1.0]), None);
+    }
 
     fn close(a: f64, b: f64) {
         assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");

@@ -2,6 +2,7 @@
 //! `error[CATEGORY]: message` first, then detail; exit status 1 for a failure of the work, 2 for
 //! bad usage. One file per command; `common.rs` holds what they share.
 
+mod bank;
 mod build;
 mod candidate;
 mod common;
@@ -60,6 +61,13 @@ enum Command {
     /// Make signing keys for shared units and manage the keys you trust.
     #[command(subcommand)]
     Key(share::KeyCmd),
+    /// A task's trajectory bank: episodes recorded from the task with their TPS, and probes of
+    /// known-bad behaviour, that rewards are screened on before any RL.
+    #[command(subcommand)]
+    Bank(bank::BankCmd),
+    /// Screen a reward on a task's trajectory bank: its returns ranked against the episodes' TPS,
+    /// and the probes it pays for, with the units that do it.
+    Screen(bank::ScreenArgs),
     /// Train a PPO policy on a task with a sandboxed reward.
     Train(train::TrainArgs),
     /// Evaluate a trained policy.
@@ -134,6 +142,8 @@ fn run(command: Command) -> Outcome {
         Command::Score(a) => score::run(a),
         Command::Kb(k) => kb::run(k),
         Command::Key(k) => share::key(k),
+        Command::Bank(c) => bank::run(c),
+        Command::Screen(a) => bank::screen(a),
         Command::Train(a) => train::run(a),
         Command::Play(a) => play::run(a),
         Command::Evolve(a) => evolve::run(a),
