@@ -251,3 +251,62 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
         "{h}\n{v}"
     );
 }
+
+#[test]
+fn evolve_screens_every_candidate_and_drop_trains_only_those_above_screen_min() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = d.path().join("run.toml");
+    let quick = std::fs::read_to_string(root().join("examples/cart-pole/quick.toml")).unwrap();
+    std::fs::write(
+        &cfg,
+        format!("{quick}\n[search]\nscreen = \"drop\"\nscreen_min = 0.5\n"),
+    )
+    .unwrap();
+    let out = d.path().join("run");
+    let o: crate::util::Out = sdkre()
+        .env("SDKRE_CACHE", d.path().join("cache"))
+        .args([
+            "evolve",
+            "--task",
+            "cart-pole",
+            "--iterations",
+            "2",
+            "--samples",
+            "4",
+        ])
+        .args(["--train-steps", "40000", "--config", cfg.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap()
+        .into();
+    assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
+    let said = format!("{}{}", o.stdout, o.stderr);
+    assert!(said.contains("screen: no bank of cart-pole yet"), "{said}");
+    let (mut dropped, mut trained) = (0, 0);
+    for i in 1..=2 {
+        for j in 0..4 {
+            let f = out.join(format!("iter_{i:02}/cand_{j:02}/result.json"));
+            let r: Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+            let s = &r["screen"];
+            let rho = s["spearman"].as_f64().unwrap_or(f64::NEG_INFINITY);
+            if rho < 0.5 {
+                dropped += 1;
+                assert_eq!(s["dropped"], true, "{r}");
+                assert_eq!(r["error"]["category"], "screened", "{r}");
+                assert_eq!(r["error"]["stage"], "screen", "{r}");
+                assert_eq!(r["env_steps"], 0, "{r}");
+            } else {
+                trained += 1;
+                assert_eq!(s["dropped"], false, "{r}");
+                assert!(r["env_steps"].as_u64().unwrap() > 0, "{r}");
+                assert!(r["fitness"].as_f64().is_some(), "{r}");
+            }
+        }
+    }
+    // The offline proposer's first iteration has a candidate whose returns barely follow the
+    // TPS (Spearman 0.13 on this bank) beside ones that do (0.99).
+    assert!(
+        dropped >= 1 && trained >= 1,
+        "dropped {dropped}, trained {trained}"
+    );
+}

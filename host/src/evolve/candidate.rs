@@ -143,6 +143,7 @@ impl Run {
             edits: Vec::new(),
             repairs,
             stopped_at_rung: None,
+            screen: None,
         };
         let ready = match reply {
             Ok(reply) => self.prepare(ctx, &cdir, &reply, &mut res)?,

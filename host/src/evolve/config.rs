@@ -106,6 +106,30 @@ pub struct SearchConfig {
     /// or one that ignores `n`), start each candidate's repair and training as soon as its
     /// reply is in (local executor, full budgets).
     pub stream: bool,
+    /// Whether each candidate is screened on the task's trajectory bank before it trains, and
+    /// what the verdict does ([`ScreenMode`]).
+    pub screen: ScreenMode,
+    /// With `screen = "drop"`: the Spearman correlation of a candidate's returns on the bank
+    /// with the episodes' TPS below which it is not trained.
+    pub screen_min: f64,
+    /// The bank to screen on (default: the task's cached one, built on first use).
+    pub bank: Option<std::path::PathBuf>,
+}
+
+/// What the screen does in the loop.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ScreenMode {
+    /// No screen.
+    #[default]
+    Off,
+    /// Screen every candidate and record the verdict (`result.json`, the next prompt's
+    /// feedback); train every one.
+    Report,
+    /// As `report`, and train the best-screened first.
+    Order,
+    /// As `order`, and train only those whose Spearman correlation reaches `screen_min`.
+    Drop,
 }
 
 /// How the training budget is spent.
@@ -126,6 +150,9 @@ impl Default for SearchConfig {
             rungs: vec![0.125, 0.25, 0.5, 1.0],
             keep: 0.5,
             stream: true,
+            screen: ScreenMode::Off,
+            screen_min: 0.0,
+            bank: None,
         }
     }
 }
@@ -142,6 +169,12 @@ impl SearchConfig {
             return Err(format!(
                 "search.rungs {:?}: fractions of the budget, increasing, above 0, the last 1.0",
                 self.rungs
+            ));
+        }
+        if !(-1.0..=1.0).contains(&self.screen_min) {
+            return Err(format!(
+                "search.screen_min = {}: a correlation between -1 and 1",
+                self.screen_min
             ));
         }
         if !(self.keep > 0.0 && self.keep < 1.0) {

@@ -30,6 +30,8 @@ pub(super) struct Ctx<'a> {
     pub(super) trainer: Option<&'a sdkre_tasks::Trainer>,
     /// The tools.
     pub(super) tools: Tools<'a>,
+    /// The trajectory bank candidates are screened on, when the run screens.
+    pub(super) bank: Option<&'a crate::screen::Bank>,
 }
 
 impl Ctx<'_> {

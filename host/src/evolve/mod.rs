@@ -42,6 +42,7 @@ mod prompt;
 mod propose;
 mod records;
 mod repair;
+mod screen;
 mod stream;
 mod summary;
 
@@ -57,7 +58,7 @@ use dir::{io, iter_dir, load_results, read_json, read_result, write_bytes, write
 use summary::{Best, iteration_record, update_best};
 
 pub use candidate::{Built, build_reply, source_of};
-pub use config::{EvolveConfig, Mode, ProposerKind, Schedule, SearchConfig, parse_dim};
+pub use config::{EvolveConfig, Mode, ProposerKind, Schedule, ScreenMode, SearchConfig, parse_dim};
 pub use context::Tools;
 pub use dir::EvolveError;
 pub use executor::{ExecutorConfig, ExecutorKind, Work};
@@ -139,6 +140,23 @@ impl Run {
                  schedule",
                 config.task
             )));
+        }
+        if config.search.screen != ScreenMode::Off {
+            if def.trainer.is_some() && config.search.bank.is_none() {
+                return Err(EvolveError::Config(format!(
+                    "search.screen: {} is trained by its [trainer] command, and a bank is built \
+                     from sdkre's own training of the task: give one with search.bank",
+                    config.task
+                )));
+            }
+            let ranks = matches!(config.search.screen, ScreenMode::Order | ScreenMode::Drop);
+            if ranks && config.executor.kind == ExecutorKind::Slurm {
+                return Err(EvolveError::Config(
+                    "search.screen = \"order\" and \"drop\" rank the candidates before any \
+                     trains, on this host; the Slurm executor screens with \"report\" only"
+                        .into(),
+                ));
+            }
         }
         if config.mode == Mode::Text2reward || config.mode == Mode::Human {
             config.iterations = 1;
@@ -285,6 +303,7 @@ impl Run {
         if let Some(n) = self.stream_refusal(proposer.asker().is_some()) {
             events(Event::Note(n));
         }
+        let bank = self.screen_bank(tools)?;
         let mut kb = self.initial_kb()?;
         let mut records: Vec<IterationRecord> = Vec::new();
         let mut best: Option<Best> = None;
@@ -317,6 +336,7 @@ impl Run {
                 target: &target,
                 trainer: def.trainer.as_ref(),
                 tools,
+                bank: bank.as_ref(),
             };
             it_times.prompt += t.elapsed().as_secs_f64();
 

@@ -203,5 +203,50 @@ fn feedback(last: &[CandidateResult]) -> Vec<String> {
             seen.push(line);
         }
     }
+    // What the screen found: the probes each reward paid for, and the units that paid them.
+    for r in last {
+        for note in r.screen.iter().flat_map(|s| &s.notes) {
+            let line = format!(
+                "screen of candidate {} on the trajectory bank: {note}",
+                r.index
+            );
+            if seen.len() < MAX_FEEDBACK {
+                seen.push(line);
+            }
+        }
+    }
     seen
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evolve::records::ScreenResult;
+
+    #[test]
+    fn the_screens_paid_probes_reach_the_next_prompts_feedback() {
+        let mut r: CandidateResult = serde_json::from_str(
+            r#"{"index": 3, "fitness": 1.0, "best_tps": 1.0, "error": null, "units": [],
+                "decouple_stage": 0, "env_steps": 10, "times": {"prompt": 0, "propose": 0,
+                "decouple": 0, "compile": 0, "train": 0, "score": 0, "kb": 0}}"#,
+        )
+        .unwrap();
+        assert!(feedback(std::slice::from_ref(&r)).is_empty());
+        r.screen = Some(ScreenResult {
+            spearman: Some(0.2),
+            kendall: Some(0.1),
+            paid: vec!["standing_still".into()],
+            notes: vec!["it pays 'standing_still' ...; paid by: alive_bonus (80 %)".into()],
+            bank: "ab".into(),
+            dropped: false,
+        });
+        let f = feedback(&[r]);
+        assert_eq!(f.len(), 1);
+        assert!(
+            f[0].starts_with(
+                "screen of candidate 3 on the trajectory bank: it pays 'standing_still'"
+            ) && f[0].contains("alive_bonus (80 %)"),
+            "{f:?}"
+        );
+    }
 }

@@ -25,6 +25,9 @@ pub struct StageTimes {
     pub train: f64,
     /// Scoring units.
     pub score: f64,
+    /// Screening on the trajectory bank.
+    #[serde(default)]
+    pub screen: f64,
     /// Updating the knowledge base and retrieving.
     pub kb: f64,
     /// Repair rounds: checking replies and asking for corrections.
@@ -42,6 +45,7 @@ impl StageTimes {
         self.score += o.score;
         self.kb += o.kb;
         self.repair += o.repair;
+        self.screen += o.screen;
     }
 }
 
@@ -63,6 +67,8 @@ pub enum Stage {
     Train,
     /// The executor (a Slurm job) lost the candidate.
     Executor,
+    /// Screening on the trajectory bank (a reward that failed on its rows, or one dropped).
+    Screen,
 }
 
 impl Stage {
@@ -76,6 +82,7 @@ impl Stage {
             Stage::Load => "load",
             Stage::Train => "train",
             Stage::Executor => "executor",
+            Stage::Screen => "screen",
         }
     }
 }
@@ -155,6 +162,26 @@ pub struct CandidateResult {
     /// fitness and scores are of what it trained to there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stopped_at_rung: Option<u32>,
+    /// Its screen on the task's trajectory bank, when the run screens.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub screen: Option<ScreenResult>,
+}
+
+/// A candidate's screen ([`crate::screen`]), as its result records it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScreenResult {
+    /// Spearman's correlation of its returns on the bank's episodes with their TPS.
+    pub spearman: Option<f64>,
+    /// Kendall's tau-b of the same.
+    pub kendall: Option<f64>,
+    /// The probes it pays more than good episodes.
+    pub paid: Vec<String>,
+    /// Each paid probe in a sentence, with the units that pay it.
+    pub notes: Vec<String>,
+    /// The bank's content hash.
+    pub bank: String,
+    /// Whether `screen = "drop"` kept it from training.
+    pub dropped: bool,
 }
 
 /// What is known about a saved reply besides its text (`usage.json`).
@@ -301,6 +328,7 @@ mod tests {
             (Stage::Load, "load"),
             (Stage::Train, "train"),
             (Stage::Executor, "executor"),
+            (Stage::Screen, "screen"),
         ] {
             let e = CandidateError {
                 stage,

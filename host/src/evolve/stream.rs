@@ -258,6 +258,12 @@ impl Run {
             "the Slurm executor submits an iteration's candidates as jobs"
         } else if cfg.search.schedule != super::Schedule::Full {
             "successive halving ranks all of an iteration's candidates at each rung"
+        } else if matches!(
+            cfg.search.screen,
+            super::ScreenMode::Order | super::ScreenMode::Drop
+        ) {
+            "search.screen = \"order\" or \"drop\" ranks all of an iteration's candidates \
+             before any trains"
         } else {
             return None;
         };

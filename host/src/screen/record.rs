@@ -89,6 +89,35 @@ pub struct BuildOptions {
     pub probes: Vec<Probe>,
 }
 
+/// The human reward's training budget of a bank when none is given (or the task's own budget,
+/// when smaller): about half a minute on the ant.
+pub const DEFAULT_TRAIN_STEPS: u64 = 1_000_000;
+
+/// How a task's bank is built when nothing else is asked: the task's own training settings
+/// (its `[train]` table) at `DEFAULT_TRAIN_STEPS` at most, 4 episodes of each source, seed 0,
+/// its policy at 5, 20, 50 and 100 % of that training, the task's built-in probes.
+pub fn default_options(task: &str) -> Result<BuildOptions, ScreenError> {
+    let def = sdkre_tasks::resolve(task).map_err(ScreenError::task)?;
+    let mut layers = Vec::new();
+    if let Some(t) = &def.train {
+        layers.push((
+            format!("the [train] table of task `{}`", def.spec.name),
+            t.clone(),
+        ));
+    }
+    let mut train: TrainConfig =
+        crate::util::config::layered(&layers).map_err(|e| ScreenError::Input(e.to_string()))?;
+    train.task = task.to_string();
+    train.steps = train.steps.min(DEFAULT_TRAIN_STEPS);
+    Ok(BuildOptions {
+        train,
+        episodes: 4,
+        seed: 0,
+        points: vec![0.05, 0.2, 0.5, 1.0],
+        probes: super::probe::builtin(&def.spec.name),
+    })
+}
+
 /// What a build tells as it goes.
 pub enum BuildEvent<'a> {
     /// A source is being recorded.

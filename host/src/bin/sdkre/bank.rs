@@ -9,13 +9,9 @@ use super::common::{
     Failure, Outcome, canonical_task, open_reward, print_json, task_def, train_bar,
 };
 use sdkre::sandbox::SandboxLimits;
-use sdkre::screen::record::{BuildEvent, BuildOptions};
-use sdkre::screen::{Bank, ScreenError, Verdict, bank, probe};
+use sdkre::screen::record::{BuildEvent, DEFAULT_TRAIN_STEPS};
+use sdkre::screen::{Bank, ScreenError, Verdict, bank};
 use sdkre::trainer::TrainConfig;
-
-/// The human reward's training budget of a bank when none is given (or the task's own budget,
-/// when smaller): about a minute on the ant.
-const DEFAULT_TRAIN_STEPS: u64 = 1_000_000;
 
 #[derive(Subcommand)]
 pub enum BankCmd {
@@ -164,23 +160,19 @@ fn build(a: &BuildArgs, task: &str, out: &Path) -> Result<Bank, Failure> {
     if a.episodes == 0 {
         return Err(Failure::usage("--episodes must be at least 1"));
     }
-    let mut train = train_config(&def, a.config.as_deref())?;
-    train.task = task.to_string();
-    train.steps = a
+    let mut opts = sdkre::screen::record::default_options(task).map_err(failure)?;
+    opts.train = train_config(&def, a.config.as_deref())?;
+    opts.train.task = task.to_string();
+    opts.train.steps = a
         .train_steps
-        .unwrap_or_else(|| train.steps.min(DEFAULT_TRAIN_STEPS));
-    train.seed = a.seed;
-    train.threads = a.threads.max(1);
-    train.check().map_err(Failure::usage)?;
+        .unwrap_or_else(|| opts.train.steps.min(DEFAULT_TRAIN_STEPS));
+    opts.train.seed = a.seed;
+    opts.train.threads = a.threads.max(1);
+    opts.train.check().map_err(Failure::usage)?;
+    opts.episodes = a.episodes;
+    opts.seed = a.seed;
     let (opened, _sandbox) = open_reward(&a.reward, task, false, SandboxLimits::default())?;
     let mut reward = opened.into_fn();
-    let opts = BuildOptions {
-        train,
-        episodes: a.episodes,
-        seed: a.seed,
-        points: vec![0.05, 0.2, 0.5, 1.0],
-        probes: probe::builtin(&def.spec.name),
-    };
     let bar: ProgressBar = train_bar(opts.train.iterations(), &format!("bank {}", def.spec.name));
     let mut b = sdkre::screen::record::build(&opts, reward.as_mut(), &mut |e| match e {
         BuildEvent::Recording(s) => bar.set_message(format!("recording {s}")),

@@ -90,6 +90,14 @@ pub struct EvolveArgs {
     /// method) or `halving` (successive halving over the config's [search] rungs).
     #[arg(long, value_enum)]
     schedule: Option<sdkre::evolve::Schedule>,
+    /// Screen each candidate on the task's trajectory bank before it trains: `report` records
+    /// the verdict (result.json, the next prompt), `order` trains the best screened first, `drop`
+    /// trains only those whose Spearman correlation reaches [search] screen_min.
+    #[arg(long, value_enum)]
+    screen: Option<sdkre::evolve::ScreenMode>,
+    /// The bank to screen on (default: the task's cached one, built on first use).
+    #[arg(long)]
+    bank: Option<PathBuf>,
     /// Run directory (default: runs/evolve-TASK-TIMESTAMP).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -127,6 +135,10 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
     set!(c.jobs, a.jobs);
     set!(c.executor.kind, a.executor);
     set!(c.search.schedule, a.schedule);
+    set!(c.search.screen, a.screen);
+    if let Some(b) = &a.bank {
+        c.search.bank = Some(b.clone());
+    }
     if let Some(s) = a.seed {
         c.seed = s;
         c.train.seed = s;

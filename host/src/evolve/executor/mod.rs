@@ -178,12 +178,15 @@ impl Run {
         let def =
             sdkre_tasks::resolve(&cfg.task).map_err(|e| EvolveError::Config(e.to_string()))?;
         let target = Target::of(&def.spec);
+        // The coordinator built or read the bank before submitting: here it is read.
+        let bank = self.screen_bank(tools)?;
         let ctx = Ctx {
             i,
             prompt: &prompt,
             target: &target,
             trainer: def.trainer.as_ref(),
             tools,
+            bank: bank.as_ref(),
         };
         match until {
             Some(until) => self.candidate_to(&ctx, j, threads.max(1), until, work),

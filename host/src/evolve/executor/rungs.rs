@@ -29,8 +29,9 @@ use crate::evolve::candidate::{Ready, error};
 use crate::evolve::context::Ctx;
 use crate::evolve::dir::{cand_dir, iter_dir, read_json, write_json};
 use crate::evolve::pool::in_parallel;
+use crate::evolve::screen::{dropped, screen_key};
 use crate::evolve::{
-    CandidateError, CandidateResult, Event, EvolveError, Run, SearchConfig, Stage,
+    CandidateError, CandidateResult, Event, EvolveError, Run, ScreenMode, SearchConfig, Stage,
 };
 use crate::trainer::{RunFiles, Session, TrainError};
 
@@ -275,10 +276,14 @@ impl Run {
     ) -> Result<Result<Live, CandidateResult>, EvolveError> {
         let cdir = cand_dir(&self.dir, ctx.i, j);
         let (mut res, ready) = self.begin_candidate(ctx, j, w)?;
-        let ready = match ready {
+        let mut ready = match ready {
             Ok(r) => r,
             Err(e) => return self.end_candidate(&cdir, res, Err(e)).map(Err),
         };
+        // Screened once, at its first rung (a later rung's resume has its verdict already).
+        if from != Checkpoint::Required {
+            self.screen_candidate(ctx, &mut ready, &mut res);
+        }
         let training = match ctx.trainer {
             Some(_) => Training::Command(None),
             None => match self.start_or_resume(ctx, j, rung, &ready, from, &mut res) {
@@ -394,6 +399,66 @@ impl Run {
         Ok(Step::Reached(l, tps))
     }
 
+    /// `screen = "order"` and `"drop"`: every candidate begun (compiled, loaded, screened and
+    /// its training started) before any trains, then the best screened first; with `drop`, those
+    /// below `screen_min` end here, untrained (their results in `out`).
+    fn screened_first(
+        &self,
+        ctx: &Ctx<'_>,
+        entries: Vec<Entry>,
+        plan: &[u64],
+        jobs: usize,
+        threads: usize,
+        out: &mut Vec<(u32, CandidateResult)>,
+    ) -> Result<Vec<Entry>, EvolveError> {
+        let rung = Rung {
+            to: plan[0],
+            last: plan.len() == 1,
+            staged: plan.len() > 1,
+            threads,
+        };
+        let begun = in_parallel(jobs, entries, |e| match e {
+            Entry::New(j, w, from) => self.begin_training(ctx, j, w, from, rung).map(|b| (j, b)),
+            _ => unreachable!("only new candidates are screened"),
+        });
+        if crate::util::stop::requested() {
+            return Err(EvolveError::Interrupted);
+        }
+        let mut live = Vec::new();
+        for b in begun.into_iter().map(|b| b.expect("every candidate began")) {
+            match b? {
+                (_, Ok(l)) => live.push(l),
+                (j, Err(res)) => {
+                    ctx.event(Event::Candidate(&res));
+                    out.push((j, res));
+                }
+            }
+        }
+        live.sort_by(|a, b| {
+            let (ka, kb) = (screen_key(&a.res), screen_key(&b.res));
+            kb.total_cmp(&ka).then(a.j.cmp(&b.j))
+        });
+        let mut going = Vec::new();
+        for mut l in live {
+            let why = (self.config.search.screen == ScreenMode::Drop)
+                .then(|| dropped(self.config.search.screen_min, &l.res))
+                .flatten();
+            match why {
+                None => going.push(Entry::Live(Box::new(l))),
+                Some(why) => {
+                    if let Some(s) = &mut l.res.screen {
+                        s.dropped = true;
+                    }
+                    let e = error(Stage::Screen, "screened", why);
+                    let res = self.end_candidate(&l.cdir, l.res, Err(e))?;
+                    ctx.event(Event::Candidate(&res));
+                    out.push((l.j, res));
+                }
+            }
+        }
+        Ok(going)
+    }
+
     /// The iteration's candidates through `plan` (iterations per rung), `jobs` at a time, each
     /// candidate's physics on `threads`. After a stop request no candidate starts; those
     /// running stop themselves.
@@ -427,6 +492,9 @@ impl Run {
             .collect();
         let search = &self.config.search;
         let mut out = Vec::new();
+        if !resuming && matches!(search.screen, ScreenMode::Order | ScreenMode::Drop) {
+            entries = self.screened_first(ctx, entries, plan, jobs, threads, &mut out)?;
+        }
         for (index, &to) in plan.iter().enumerate().skip(rungs.done) {
             let rung = Rung {
                 to,

@@ -387,6 +387,7 @@ impl Run {
             edits: Vec::new(),
             repairs,
             stopped_at_rung: None,
+            screen: None,
         };
         write_json(&cand_dir(&self.dir, i, j).join("result.json"), &res)?;
         Ok(res)
