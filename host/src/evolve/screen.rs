@@ -115,3 +115,42 @@ pub(super) fn dropped(min: f64, res: &CandidateResult) -> Option<String> {
         )),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(spearman: Option<f64>) -> CandidateResult {
+        let mut r: CandidateResult = serde_json::from_str(
+            r#"{"index": 0, "fitness": null, "best_tps": null, "error": null, "units": [],
+                "decouple_stage": 0, "env_steps": 0, "times": {"prompt": 0, "propose": 0,
+                "decouple": 0, "compile": 0, "train": 0, "score": 0, "kb": 0}}"#,
+        )
+        .unwrap();
+        r.screen = Some(ScreenResult {
+            spearman,
+            kendall: None,
+            paid: Vec::new(),
+            notes: Vec::new(),
+            bank: String::new(),
+            dropped: false,
+        });
+        r
+    }
+
+    #[test]
+    fn drop_keeps_those_at_or_above_the_threshold_and_says_why_for_the_rest() {
+        assert_eq!(dropped(0.5, &with(Some(0.5))), None);
+        let why = dropped(0.5, &with(Some(0.13))).unwrap();
+        assert!(
+            why.contains("Spearman 0.130") && why.contains("screen_min = 0.5"),
+            "{why}"
+        );
+        assert!(dropped(-1.0, &with(None)).unwrap().contains("no Spearman"));
+        // A candidate that was not screened (it failed on the bank's rows) is not dropped.
+        let mut unscreened = with(None);
+        unscreened.screen = None;
+        assert_eq!(dropped(0.5, &unscreened), None);
+        assert!(screen_key(&with(Some(0.2))) > screen_key(&with(None)));
+    }
+}

@@ -280,10 +280,9 @@ impl Run {
             Ok(r) => r,
             Err(e) => return self.end_candidate(&cdir, res, Err(e)).map(Err),
         };
-        // Screened once, at its first rung (a later rung's resume has its verdict already).
-        if from != Checkpoint::Required {
-            self.screen_candidate(ctx, &mut ready, &mut res);
-        }
+        // Screened whenever it is begun (a few milliseconds): a candidate resumed at a later
+        // rung, here or in a Slurm job, writes the same verdict again.
+        self.screen_candidate(ctx, &mut ready, &mut res);
         let training = match ctx.trainer {
             Some(_) => Training::Command(None),
             None => match self.start_or_resume(ctx, j, rung, &ready, from, &mut res) {
