@@ -55,7 +55,11 @@ fn compare_writes_the_tables_and_a_resume_finishes_only_what_is_missing() {
     );
     let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
-    assert!(csv.starts_with("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre,corr_human\n"));
+    assert!(
+        csv.starts_with(
+            "mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre,corr_human,normalized\n"
+        )
+    );
     assert!(
         std::fs::read_to_string(out.join("table.md"))
             .unwrap()
@@ -163,4 +167,80 @@ fn a_comparison_under_a_relative_directory_finds_its_best_rewards() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(d.path().join("runs/cmp/table.md").exists());
+}
+
+#[test]
+fn compare_with_the_sparse_baseline_gives_each_mode_a_human_normalised_score() {
+    let d = tmp();
+    let out = d.path().join("cmp");
+    let o = ok(&[
+        "compare",
+        "--task",
+        "cart-pole",
+        "--modes",
+        "sdkre,eureka,human,sparse",
+        "--seeds",
+        "2",
+        "--iterations",
+        "1",
+        "--samples",
+        "2",
+        "--train-steps",
+        "8192",
+        "--envs",
+        "32",
+        "--retrain",
+        "1",
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    let mean = |m: &str| {
+        rows.iter().find(|r| r["mode"] == m).unwrap()["mean"]
+            .as_f64()
+            .unwrap()
+    };
+    let (human, sparse) = (mean("human"), mean("sparse"));
+    // The sparse run trained the task's own signal: its reply is the sparse source.
+    let reply = std::fs::read_to_string(out.join("sparse-seed1/iter_01/cand_00/reply.md")).unwrap();
+    assert!(reply.contains("\"step\" => step"), "{reply}");
+    for r in rows {
+        let want = ((human - sparse).abs() > 0.0)
+            .then(|| (r["mean"].as_f64().unwrap() - sparse) / (human - sparse).abs());
+        match want {
+            Some(w) => {
+                let got = r["normalized"].as_f64().unwrap();
+                assert!((got - w).abs() < 1e-12, "{r}: {got} vs {w}");
+            }
+            None => assert!(r["normalized"].is_null(), "{r}"),
+        }
+    }
+    if (human - sparse).abs() > 0.0 {
+        assert!(o.stdout.contains("norm."), "{}", o.stdout);
+    }
+}
+
+#[test]
+fn every_built_in_tasks_sparse_reward_compiles_and_pays_what_its_tps_counts() {
+    use sdkre::reward::{RewardFn, RewardOutput};
+    for task in sdkre_tasks::names() {
+        let src = sdkre::evolve::compare::sparse::source(task).unwrap();
+        let plugin = crate::util::plugin(src, task);
+        let rows = crate::util::rollout_rows(task, 4, 3, 1).pop().unwrap();
+        let mut out = RewardOutput::default();
+        plugin.instance().compute(&rows, 4, &mut out).unwrap();
+        assert_eq!(out.total.len(), 4, "{task}");
+        assert!(
+            out.total.iter().all(|v| v.is_finite()),
+            "{task}: {:?}",
+            out.total
+        );
+        if task == "cart-pole" || task == "ball-balance" {
+            assert_eq!(out.total, [1.0; 4], "{task}: one per step");
+        }
+    }
 }

@@ -22,6 +22,16 @@ pub enum Mode {
     Text2reward,
     /// The task's human reward, trained K times (different seeds): the baseline.
     Human,
+    /// The task's own performance signal as the reward (Eureka's sparse baseline), trained K
+    /// times.
+    Sparse,
+}
+
+impl Mode {
+    /// Whether the mode trains one fixed reward (human or sparse) rather than proposing.
+    pub fn is_baseline(self) -> bool {
+        matches!(self, Mode::Human | Mode::Sparse)
+    }
 }
 
 /// Which proposer writes candidates.

@@ -158,7 +158,7 @@ impl Run {
                 ));
             }
         }
-        if config.mode == Mode::Text2reward || config.mode == Mode::Human {
+        if config.mode == Mode::Text2reward || config.mode.is_baseline() {
             config.iterations = 1;
         }
         if config.executor.kind == ExecutorKind::Slurm {

@@ -64,7 +64,7 @@ impl Run {
             trimmed: Vec::new(),
             estimated_tokens: 0,
         };
-        if cfg.mode == Mode::Human {
+        if cfg.mode.is_baseline() {
             return Ok(empty);
         }
         // A knowledge base seeded with this task's units (`--kb`, `--kb-from`) feeds the first

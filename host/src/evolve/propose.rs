@@ -40,7 +40,7 @@ impl Run {
         if missing.is_empty() {
             return Ok(replies);
         }
-        let proposals: Vec<Result<Proposal, ProposeError>> = if cfg.mode == Mode::Human {
+        let proposals: Vec<Result<Proposal, ProposeError>> = if cfg.mode.is_baseline() {
             let reply = self.baseline_reply()?;
             missing
                 .iter()
@@ -126,6 +126,14 @@ impl Run {
                 "The baseline reward {} (a component or composition; no source).\n",
                 p.display()
             ),
+            None if cfg.mode == Mode::Sparse => {
+                let src = super::compare::sparse::source(&cfg.task).ok_or_else(|| {
+                    EvolveError::Config(format!("no sparse reward for {}", cfg.task))
+                })?;
+                format!(
+                    "The task's own performance signal as the reward (sparse).\n\n```rust\n{src}```\n"
+                )
+            }
             None => {
                 let (_, src) =
                     crate::compiler::native::human::for_task(&cfg.task).ok_or_else(|| {

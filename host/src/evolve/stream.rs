@@ -251,7 +251,7 @@ impl Run {
     /// replies in a batch instead, told once at the run's start rather than passed over.
     pub(super) fn stream_refusal(&self, asker: bool) -> Option<String> {
         let cfg = &self.config;
-        if !(cfg.search.stream && asker) || cfg.mode == super::Mode::Human {
+        if !(cfg.search.stream && asker) || cfg.mode.is_baseline() {
             return None;
         }
         let why = if cfg.executor.kind != super::ExecutorKind::Local {

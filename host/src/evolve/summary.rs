@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use super::dir::write_json;
-use super::{CandidateResult, EvolveError, IterationRecord, Mode, Run, StageTimes, Summary};
+use super::{CandidateResult, EvolveError, IterationRecord, Run, StageTimes, Summary};
 
 /// The best candidate so far: its fitness and where it is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,7 +94,7 @@ impl Run {
             run_id: self.config.run_id.clone(),
             task: self.config.task.clone(),
             mode: self.config.mode,
-            proposer: if self.config.mode == Mode::Human {
+            proposer: if self.config.mode.is_baseline() {
                 "none (human reward)".into()
             } else {
                 describe.to_string()

@@ -300,7 +300,8 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
                 "{} mode(s) x {} seed(s) on {task}; each run's best reward retrained {} time(s) \
                  with fresh seeds and played with deterministic actions. Welch's t-test against \
                  sdkre; r human: correlation of the best reward with the human reward on visited \
-                 states.",
+                 states; human-normalised: (mean - sparse) / |human - sparse| (Eureka's score), \
+                 with the human and sparse modes.",
                 cfg.modes.len(),
                 cfg.seeds,
                 cfg.retrain
@@ -314,6 +315,7 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
                     "t vs sdkre",
                     "p vs sdkre",
                     "r human",
+                    "human-normalised",
                 ]
                 .map(String::from)
                 .to_vec(),
@@ -327,6 +329,7 @@ pub fn of_compare(dir: &Path) -> Result<Report, ReportError> {
                             r.vs_sdkre.map_or("-".into(), |w| format!("{:.3}", w.t)),
                             r.vs_sdkre.map_or("-".into(), |w| format!("{:.4}", w.p)),
                             r.corr_human.map_or("-".into(), |c| format!("{c:.3}")),
+                            r.normalized.map_or("-".into(), |n| format!("{n:.3}")),
                         ]
                     })
                     .collect(),

@@ -176,7 +176,7 @@ fn config_from(a: &EvolveArgs) -> Result<EvolveConfig, Failure> {
 pub fn proposer_for(c: &EvolveConfig) -> Result<Box<dyn Proposer>, Failure> {
     Ok(match c.proposer {
         // The human baseline proposes nothing; no endpoint is needed for it.
-        _ if c.mode == Mode::Human => Box::new(Offline::new(c.seed)),
+        _ if c.mode.is_baseline() => Box::new(Offline::new(c.seed)),
         ProposerKind::Offline => {
             sdkre::proposers::offline::check_task(&c.task)
                 .map_err(|e| Failure::work(&e.category, e.message))?;
@@ -276,9 +276,12 @@ pub fn run(a: EvolveArgs) -> Outcome {
     let (run, mut proposer) = open_or_create(&a)?;
     sdkre::util::stop::install().map_err(|e| Failure::work("setup", e))?;
     let c = run.config.clone();
-    let who = if c.mode == Mode::Human {
+    let who = if c.mode.is_baseline() {
         match &c.baseline {
             Some(p) => format!("none: the baseline {} is trained K times", p.display()),
+            None if c.mode == Mode::Sparse => {
+                "none: the task's own performance signal is trained K times".to_string()
+            }
             None => "none: the task's human reward is trained K times".to_string(),
         }
     } else {

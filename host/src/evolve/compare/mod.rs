@@ -11,10 +11,13 @@
 mod correlate;
 mod retrain;
 mod run;
+pub mod sparse;
+mod table;
 
 pub use correlate::correlate;
 pub use retrain::final_figure;
 pub use run::{ProposerFor, run_comparison};
+pub use table::{Figure, ModeRow, csv, markdown, normalized, table};
 
 use std::path::{Path, PathBuf};
 
@@ -22,7 +25,6 @@ use serde::{Deserialize, Serialize};
 
 use super::{EvolveConfig, EvolveError, Mode, Schedule, Summary};
 use crate::core::score::Dim;
-use crate::core::stats::{Welch, mean, sample_std, welch};
 
 /// Why a comparison stopped: a category for `error[CATEGORY]` and a message.
 #[derive(Debug, thiserror::Error)]
@@ -89,6 +91,7 @@ pub const MODES: &[&str] = &[
     "eureka",
     "text2reward",
     "human",
+    "sparse",
     "no-decouple",
     "no-kb",
     "drop-s1",
@@ -146,33 +149,6 @@ pub struct FinalFigure {
     /// iteration, none where the iteration trained no candidate.
     #[serde(default)]
     pub corr_by_iteration: Vec<Option<f64>>,
-}
-
-/// One row of the table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ModeRow {
-    /// Mode name.
-    pub mode: String,
-    /// Runs with a final figure.
-    pub n: usize,
-    /// Mean of the runs' figures (NaN, written as null, without any).
-    #[serde(deserialize_with = "nan_if_null")]
-    pub mean: f64,
-    /// Their sample standard deviation (NaN, written as null, with fewer than two).
-    #[serde(deserialize_with = "nan_if_null")]
-    pub std: f64,
-    /// Welch's test against `sdkre` (none for `sdkre` itself, or too few runs).
-    pub vs_sdkre: Option<Welch>,
-    /// The figures, in seed order.
-    pub values: Vec<f64>,
-    /// Mean correlation of the mode's best rewards with the human reward (see
-    /// [`FinalFigure::corr_human`]).
-    pub corr_human: Option<f64>,
-}
-
-/// A number that JSON holds as null when it is NaN (serde_json writes NaN so).
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// A mode name and the search schedule it names: `MODE` (the base config's schedule),
@@ -242,6 +218,7 @@ pub fn variant(base: &EvolveConfig, name: &str, seed: u64) -> Result<EvolveConfi
         "eureka" => c.mode = Mode::Eureka,
         "text2reward" => c.mode = Mode::Text2reward,
         "human" => c.mode = Mode::Human,
+        "sparse" => c.mode = Mode::Sparse,
         "no-decouple" => c.decouple = false,
         "no-kb" => c.use_kb = false,
         d => {
@@ -296,113 +273,6 @@ pub fn retrain_seeds(run_seed: u64, count: u32) -> Vec<u64> {
 pub fn finished_summary(dir: &Path) -> Result<Option<Summary>, EvolveError> {
     let s: Option<Summary> = super::dir::read_json(&dir.join("summary.json"))?;
     Ok(s.filter(|s| s.finished))
-}
-
-/// One run's entry in the table: mode, seed, final figure, correlation with the human reward.
-pub type Figure = (String, u64, f64, Option<f64>);
-
-/// The table: one row per mode, in the comparison's order, with figures per seed.
-pub fn table(modes: &[String], figures: &[Figure]) -> Vec<ModeRow> {
-    let values = |m: &str| -> Vec<f64> {
-        let mut v: Vec<(u64, f64)> = figures
-            .iter()
-            .filter(|(mm, ..)| mm == m)
-            .map(|(_, s, f, _)| (*s, *f))
-            .collect();
-        v.sort_by_key(|(s, _)| *s);
-        v.into_iter().map(|(_, f)| f).collect()
-    };
-    let corr = |m: &str| -> Option<f64> {
-        let c: Vec<f64> = figures
-            .iter()
-            .filter(|(mm, ..)| mm == m)
-            .filter_map(|(.., c)| *c)
-            .collect();
-        (!c.is_empty()).then(|| mean(&c))
-    };
-    let reference_mode = reference(modes);
-    let reference = reference_mode.map(values).unwrap_or_default();
-    modes
-        .iter()
-        .map(|m| {
-            let v = values(m);
-            ModeRow {
-                mode: m.clone(),
-                n: v.len(),
-                mean: mean(&v),
-                std: sample_std(&v),
-                vs_sdkre: if Some(m.as_str()) == reference_mode {
-                    None
-                } else {
-                    welch(&v, &reference)
-                },
-                values: v,
-                corr_human: corr(m),
-            }
-        })
-        .collect()
-}
-
-fn num(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:.3}")
-    } else {
-        "-".into()
-    }
-}
-
-/// The table as Markdown.
-pub fn markdown(task: &str, rows: &[ModeRow]) -> String {
-    let mut s = format!(
-        "Final TPS on {task}: each run's best reward retrained with fresh seeds, deterministic policy; mean ± sample std over runs; Welch's t-test against sdkre; r human: correlation of the best reward with the human reward on visited states.\n\n| mode | n | mean | std | t vs sdkre | p vs sdkre | r human |\n|---|---:|---:|---:|---:|---:|---:|\n"
-    );
-    for r in rows {
-        let (t, p) = match &r.vs_sdkre {
-            Some(w) => (num(w.t), format!("{:.4}", w.p)),
-            None => ("-".into(), "-".into()),
-        };
-        s.push_str(&format!(
-            "| {} | {} | {} | {} | {t} | {p} | {} |\n",
-            r.mode,
-            r.n,
-            num(r.mean),
-            num(r.std),
-            r.corr_human.map(num).unwrap_or("-".into())
-        ));
-    }
-    s
-}
-
-/// The table as CSV.
-pub fn csv(rows: &[ModeRow]) -> String {
-    let mut s = String::from("mode,n,mean,std,t_vs_sdkre,df_vs_sdkre,p_vs_sdkre,corr_human\n");
-    for r in rows {
-        let w = |f: fn(&Welch) -> f64| {
-            r.vs_sdkre
-                .as_ref()
-                .map(|w| f(w).to_string())
-                .unwrap_or_default()
-        };
-        let n = |x: f64| {
-            if x.is_finite() {
-                x.to_string()
-            } else {
-                String::new()
-            }
-        };
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            r.mode,
-            r.n,
-            n(r.mean),
-            n(r.std),
-            w(|w| w.t),
-            w(|w| w.df),
-            w(|w| w.p),
-            r.corr_human.map(n).unwrap_or_default()
-        ));
-    }
-    s
 }
 
 #[cfg(test)]
@@ -484,52 +354,6 @@ mod tests {
         ];
         let rows = table(&only, &figs);
         assert!(rows[0].vs_sdkre.is_some() && rows[1].vs_sdkre.is_none());
-    }
-
-    #[test]
-    fn the_table_tests_each_mode_against_sdkre() {
-        let modes = vec!["sdkre".to_string(), "eureka".to_string()];
-        let figs = vec![
-            ("eureka".to_string(), 2, 312.0, Some(0.5)),
-            ("sdkre".to_string(), 1, 500.0, None),
-            ("sdkre".to_string(), 2, 487.5, None),
-            ("eureka".to_string(), 1, 455.5, Some(0.25)),
-            ("sdkre".to_string(), 3, 492.0, None),
-            ("eureka".to_string(), 3, 398.0, None),
-        ];
-        let rows = table(&modes, &figs);
-        assert_eq!(rows[0].values, vec![500.0, 487.5, 492.0]);
-        assert_eq!(rows[1].values, vec![455.5, 312.0, 398.0], "in seed order");
-        assert!(rows[0].vs_sdkre.is_none());
-        assert_eq!(rows[0].corr_human, None);
-        assert_eq!(
-            rows[1].corr_human,
-            Some(0.375),
-            "the mean of the runs that have one"
-        );
-        let w = rows[1].vs_sdkre.unwrap();
-        let direct = welch(&[455.5, 312.0, 398.0], &[500.0, 487.5, 492.0]).unwrap();
-        assert_eq!(w, direct);
-        let md = markdown("cart-pole", &rows);
-        assert!(md.contains("| sdkre | 3 | 493.167 |"), "{md}");
-        let c = csv(&rows);
-        assert_eq!(c.lines().count(), 3);
-        assert!(
-            c.lines().nth(2).unwrap().starts_with("eureka,3,388.5,"),
-            "{c}"
-        );
-    }
-
-    #[test]
-    fn a_table_of_single_runs_reads_back_from_its_json() {
-        let modes = vec!["sdkre".to_string()];
-        let rows = table(&modes, &[("sdkre".to_string(), 1, 51.3, None)]);
-        assert!(rows[0].std.is_nan(), "one run has no sample std");
-        let text = serde_json::to_string(&rows).unwrap();
-        assert!(text.contains("\"std\":null"), "{text}");
-        let back: Vec<ModeRow> = serde_json::from_str(&text).unwrap();
-        assert_eq!(back[0].mean, 51.3);
-        assert!(back[0].std.is_nan());
     }
 
     #[test]

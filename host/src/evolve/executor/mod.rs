@@ -5,11 +5,12 @@
 //! that in threads of this process; the Slurm executor ([`slurm`]) submits each candidate as a
 //! job running `sdkre candidate DIR ITER CAND` on a node that shares the run directory.
 
+mod ranking;
 mod rungs;
 mod slurm;
 mod slurm_rungs;
 
-pub use rungs::Rungs;
+pub use ranking::Rungs;
 
 use std::path::PathBuf;
 

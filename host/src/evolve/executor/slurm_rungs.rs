@@ -15,7 +15,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::Work;
-use super::rungs::{Checkpoint, Entry, Rung, Rungs, Step, split_rung};
+use super::ranking::{Rungs, split_rung};
+use super::rungs::{Checkpoint, Entry, Rung, Step};
 use crate::evolve::context::Ctx;
 use crate::evolve::dir::{cand_dir, io, iter_dir, read_json, read_result, write_json};
 use crate::evolve::{CandidateResult, Event, EvolveError, Run};
