@@ -310,3 +310,54 @@ fn evolve_screens_every_candidate_and_drop_trains_only_those_above_screen_min() 
         "dropped {dropped}, trained {trained}"
     );
 }
+
+#[test]
+fn a_task_files_own_probe_goes_into_its_bank_and_is_judged() {
+    let d = tempfile::tempdir().unwrap();
+    let bank = d.path().join("reach.bank");
+    let task = root().join("examples/point-mass/reach.toml");
+    let reward = root().join("examples/point-mass/reach-reward.rs");
+    let (task, reward) = (task.to_str().unwrap(), reward.to_str().unwrap());
+    let built = ok(&[
+        "bank",
+        "build",
+        "--task",
+        task,
+        "--reward",
+        reward,
+        "--train-steps",
+        "40000",
+        "--out",
+        bank.to_str().unwrap(),
+        "--json",
+    ]);
+    let h = json(&built.stdout);
+    let probe_eps: Vec<&Value> = h["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["source"] == "probe:staying_put")
+        .collect();
+    assert_eq!(probe_eps.len(), 4, "{h}");
+    assert!(
+        probe_eps[0]["probe"]["about"]
+            .as_str()
+            .unwrap()
+            .contains("never moves")
+    );
+    let v = json(
+        &ok(&[
+            "screen",
+            reward,
+            "--task",
+            task,
+            "--bank",
+            bank.to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    );
+    let p = probe(&v, "staying_put");
+    assert!(p["good_ret"].as_f64().is_some(), "judged: {v}");
+    assert_eq!(p["paid"], false, "{v}");
+}

@@ -45,6 +45,8 @@ pub struct TaskDef {
     pub offline: Vec<(String, String)>,
     /// The task file's own training command, which trains its candidates instead of sdkre's PPO.
     pub trainer: Option<Trainer>,
+    /// The probes its file declares (`[[probe]]`), for the task's trajectory bank.
+    pub probes: Vec<crate::file::header::ProbeTable>,
     pub(crate) maker: Maker,
 }
 
@@ -117,6 +119,7 @@ impl TaskDef {
                 .iter()
                 .map(|u| (u.name.clone(), u.body.clone()))
                 .collect(),
+            probes: header.probe.clone(),
             trainer: header.trainer.as_ref().map(|t| Trainer {
                 command: t.command.clone(),
                 timeout_secs: t.timeout_secs,
@@ -259,6 +262,7 @@ pub fn resolve(name: &str) -> Result<TaskDef, TaskError> {
                 source: "built-in".into(),
                 train: None,
                 offline: Vec::new(),
+                probes: Vec::new(),
                 trainer: None,
                 maker: Maker::Scene(make),
             })

@@ -230,6 +230,17 @@ pub struct IterationRecord {
     /// Candidates successive halving stopped before the full budget.
     #[serde(default)]
     pub stopped: u32,
+    /// With `[search] screen`: the candidates screened on the trajectory bank.
+    #[serde(default)]
+    pub screened: u32,
+    /// Of them, those `screen = "drop"` kept from training.
+    #[serde(default)]
+    pub dropped: u32,
+    /// Spearman's correlation, over the iteration's candidates that were screened and trained,
+    /// of their screen (its Spearman correlation with the bank's TPS) with their fitness: how
+    /// well the screen predicted the training.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub screen_vs_fitness: Option<f64>,
 }
 
 /// The run summary (`summary.json`).

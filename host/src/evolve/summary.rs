@@ -78,7 +78,22 @@ pub(super) fn iteration_record(
             .iter()
             .filter(|r| r.stopped_at_rung.is_some())
             .count() as u32,
+        screened: results.iter().filter(|r| r.screen.is_some()).count() as u32,
+        dropped: results
+            .iter()
+            .filter(|r| r.screen.as_ref().is_some_and(|s| s.dropped))
+            .count() as u32,
+        screen_vs_fitness: screen_vs_fitness(&ok),
     }
+}
+
+/// Spearman's correlation of the trained candidates' screens with their fitness.
+fn screen_vs_fitness(ok: &[&CandidateResult]) -> Option<f64> {
+    let (screen, fitness): (Vec<f64>, Vec<f64>) = ok
+        .iter()
+        .filter_map(|r| Some((r.screen.as_ref()?.spearman?, r.fitness?)))
+        .unzip();
+    crate::core::stats::spearman(&screen, &fitness)
 }
 
 impl Run {

@@ -1,5 +1,5 @@
-//! A run's candidates one by one: what each trained, its fitness, and where successive halving
-//! stopped it (`[search] schedule = "halving"`).
+//! A run's candidates one by one: what each trained, its fitness, where successive halving
+//! stopped it (`[search] schedule = "halving"`), and its screen (`[search] screen`).
 
 use std::path::Path;
 
@@ -7,12 +7,13 @@ use super::collect::{read, text};
 use super::{Block, Section};
 use crate::evolve::{CandidateResult, EvolveConfig, Schedule, Summary};
 
-/// The section, for a run searched by successive halving or with any candidate stopped at a
-/// rung; none otherwise (every candidate then trained the whole budget).
+/// The section, for a run searched by successive halving, with any candidate stopped at a rung,
+/// or screened; none otherwise (every candidate then trained the whole budget).
 pub fn section(dir: &Path, cfg: &EvolveConfig, summary: &Summary) -> Option<Section> {
     let mut rows = Vec::new();
     let mut stopped = 0;
     let mut steps = 0u64;
+    let mut screened = false;
     for rec in &summary.per_iteration {
         for j in 0..cfg.samples {
             let path = dir
@@ -32,6 +33,15 @@ pub fn section(dir: &Path, cfg: &EvolveConfig, summary: &Summary) -> Option<Sect
                 (None, None) => "full budget".into(),
             };
             let best = rec.best_candidate == Some(j);
+            let screen = r.screen.as_ref().map_or("-".into(), |s| {
+                let rho = s.spearman.map_or("-".into(), |v| format!("{v:.3}"));
+                match (s.dropped, s.paid.is_empty()) {
+                    (true, _) => format!("{rho}, dropped"),
+                    (false, true) => rho,
+                    (false, false) => format!("{rho}, pays {}", s.paid.join(", ")),
+                }
+            });
+            screened |= r.screen.is_some();
             rows.push(vec![
                 rec.iteration.to_string(),
                 if best {
@@ -42,10 +52,11 @@ pub fn section(dir: &Path, cfg: &EvolveConfig, summary: &Summary) -> Option<Sect
                 r.fitness.map_or("-".into(), |f| format!("{f:.3}")),
                 r.env_steps.to_string(),
                 how,
+                screen,
             ]);
         }
     }
-    if cfg.search.schedule != Schedule::Halving && stopped == 0 {
+    if cfg.search.schedule != Schedule::Halving && stopped == 0 && !screened {
         return None;
     }
     let full = summary.iterations_done as u64 * cfg.samples as u64 * cfg.train.steps;
@@ -60,13 +71,23 @@ pub fn section(dir: &Path, cfg: &EvolveConfig, summary: &Summary) -> Option<Sect
     Some(Section {
         heading: "Candidates".into(),
         blocks: vec![
-            text(format!(
-                "Successive halving over rungs at {:?} of the budget, keeping {} of the \
-                 candidates at each: {stopped} candidate(s) stopped at a rung, scored on what \
-                 they trained; {steps} env-steps in all{share}. The best of an iteration is \
-                 chosen among the candidates that trained the whole budget.",
-                cfg.search.rungs, cfg.search.keep
-            )),
+            text(if cfg.search.schedule == Schedule::Halving {
+                format!(
+                    "Successive halving over rungs at {:?} of the budget, keeping {} of the \
+                     candidates at each: {stopped} candidate(s) stopped at a rung, scored on \
+                     what they trained; {steps} env-steps in all{share}. The best of an \
+                     iteration is chosen among the candidates that trained the whole budget.",
+                    cfg.search.rungs, cfg.search.keep
+                )
+            } else {
+                format!(
+                    "Each candidate screened on the task's trajectory bank before training \
+                     (screen = {}): the Spearman correlation of its returns with the bank \
+                     episodes' TPS, and the probes it pays more than good episodes; {steps} \
+                     env-steps in all{share}.",
+                    format!("{:?}", cfg.search.screen).to_lowercase()
+                )
+            }),
             Block::Table(
                 [
                     "iteration",
@@ -74,6 +95,7 @@ pub fn section(dir: &Path, cfg: &EvolveConfig, summary: &Summary) -> Option<Sect
                     "TPS (fitness)",
                     "env-steps",
                     "training",
+                    "screen (Spearman with the bank's TPS; probes paid)",
                 ]
                 .map(String::from)
                 .to_vec(),

@@ -144,3 +144,33 @@ pub fn builtin(task: &str) -> Vec<Probe> {
         _ => Vec::new(),
     }
 }
+
+/// The probes of `def`: the built-in task's (by its name), then those its file declares
+/// (`[[probe]]`), which replace a built-in one of the same name.
+pub fn for_task(def: &sdkre_tasks::TaskDef) -> Vec<Probe> {
+    let mut out = builtin(&def.spec.name);
+    for p in &def.probes {
+        let script = Script::by_name(&p.script).expect("the task file's scripts are checked");
+        out.retain(|q| q.name != p.name);
+        out.push(Probe {
+            name: p.name.clone(),
+            about: p.about.clone(),
+            script,
+            below: p.below,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_scripts_are_the_ones_task_files_may_name() {
+        assert_eq!(Script::NAMES, sdkre_tasks::file::header::PROBE_SCRIPTS);
+        for n in Script::NAMES {
+            assert!(Script::by_name(n).is_some(), "{n}");
+        }
+    }
+}

@@ -114,7 +114,7 @@ pub fn default_options(task: &str) -> Result<BuildOptions, ScreenError> {
         episodes: 4,
         seed: 0,
         points: vec![0.05, 0.2, 0.5, 1.0],
-        probes: super::probe::builtin(&def.spec.name),
+        probes: super::probe::for_task(&def),
     })
 }
 

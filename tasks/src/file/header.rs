@@ -17,7 +17,11 @@ pub const KEYS: &[&str] = &[
     "train",
     "offline",
     "trainer",
+    "probe",
 ];
+
+/// The scripted policies a `[[probe]]` can name (the host's screen runs them).
+pub const PROBE_SCRIPTS: &[&str] = &["zero", "shake", "rail_end"];
 
 /// The shared header of a task file, as written.
 #[derive(Clone, Debug, Deserialize)]
@@ -40,6 +44,24 @@ pub struct Header {
     pub offline: Vec<OfflineUnit>,
     /// A training command of the user's own that trains each candidate instead of sdkre's PPO.
     pub trainer: Option<TrainerTable>,
+    /// Behaviours a careless reward pays for, recorded into the task's trajectory bank.
+    #[serde(default)]
+    pub probe: Vec<ProbeTable>,
+}
+
+/// `[[probe]]`: a scripted policy whose episodes a good reward must pay less than good ones.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeTable {
+    /// Its name (a unit-name-like identifier).
+    pub name: String,
+    /// What it shows, in words.
+    pub about: String,
+    /// The scripted policy: one of [`PROBE_SCRIPTS`].
+    pub script: String,
+    /// The TPS of the episodes it must be paid less than (default: the lowest TPS of the human
+    /// policy's final episodes in the bank).
+    pub below: Option<f64>,
 }
 
 /// One unit of the offline proposer's library.
@@ -97,6 +119,48 @@ impl Header {
             return Err(l.at(
                 l.key("control_dt"),
                 format!("control_dt = {dt}: must be a positive number"),
+            ));
+        }
+        for p in &self.probe {
+            let named = |k: &str| l.at(l.of(&p.name), k.to_string());
+            if p.name.is_empty()
+                || !p
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_')
+            {
+                return Err(named(&format!(
+                    "[[probe]] name `{}`: letters, digits and `_`",
+                    p.name
+                )));
+            }
+            if !PROBE_SCRIPTS.contains(&p.script.as_str()) {
+                return Err(l.at(
+                    l.of(&p.script),
+                    format!(
+                        "[[probe]] `{}`: no scripted policy `{}` (there are: {})",
+                        p.name,
+                        p.script,
+                        PROBE_SCRIPTS.join(", ")
+                    ),
+                ));
+            }
+            if p.below.is_some_and(|b| !b.is_finite()) {
+                return Err(named(&format!(
+                    "[[probe]] `{}`: below must be a number",
+                    p.name
+                )));
+            }
+        }
+        if let Some(dup) = self
+            .probe
+            .iter()
+            .enumerate()
+            .find(|(k, p)| self.probe[..*k].iter().any(|q| q.name == p.name))
+        {
+            return Err(l.at(
+                l.of(&dup.1.name),
+                format!("[[probe]] `{}` is declared twice", dup.1.name),
             ));
         }
         match &self.trainer {

@@ -227,6 +227,39 @@ mod tests {
     }
 
     #[test]
+    fn probes_are_read_and_a_script_that_does_not_exist_is_refused_at_its_line() {
+        let head = "name = \"t\"\ndescription = \"d\"\nmax_episode_steps = 10\nmodel = \"a.xml\"\n";
+        let p = Path::new("t.toml");
+        let probe = |name: &str, script: &str| {
+            format!("\n[[probe]]\nname = \"{name}\"\nabout = \"x\"\nscript = \"{script}\"\n")
+        };
+        let good = format!("{head}{}below = 2.5\n", probe("still", "zero"));
+        let s = split(&good, p).unwrap();
+        assert_eq!(s.header.probe.len(), 1);
+        assert_eq!(s.header.probe[0].script, "zero");
+        assert_eq!(s.header.probe[0].below, Some(2.5));
+        let bad = format!("{head}{}", probe("spin", "spin_cube"));
+        let e = split(&bad, p).err().unwrap();
+        assert_eq!(e.line, 9, "{e}");
+        assert!(
+            e.message.contains("no scripted policy `spin_cube`")
+                && e.message.contains("zero, shake"),
+            "{e}"
+        );
+        let twice = format!(
+            "{head}{}{}",
+            probe("still", "zero"),
+            probe("still", "shake")
+        );
+        let e = split(&twice, p).err().unwrap();
+        assert!(e.message.contains("declared twice"), "{e}");
+        let unknown = format!("{head}{}body = \"torso\"\n", probe("still", "zero"));
+        let e = split(&unknown, p).err().unwrap();
+        assert!(e.message.contains("body"), "{e}");
+        assert_eq!(e.line, 10, "{e}");
+    }
+
+    #[test]
     fn a_bare_file_name_runs_from_the_current_directory() {
         let here = std::fs::canonicalize(".").unwrap();
         assert_eq!(dir_of(Path::new("my.toml")), here);
