@@ -361,3 +361,79 @@ fn a_task_files_own_probe_goes_into_its_bank_and_is_judged() {
     assert!(p["good_ret"].as_f64().is_some(), "judged: {v}");
     assert_eq!(p["paid"], false, "{v}");
 }
+
+#[test]
+fn a_bank_records_the_policies_of_training_runs_given_with_from() {
+    let d = tempfile::tempdir().unwrap();
+    let run_dir = d.path().join("pole");
+    ok(&[
+        "train",
+        "--task",
+        "cart-pole",
+        "--reward",
+        "human",
+        "--steps",
+        "16384",
+        "--envs",
+        "16",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    let bank = d.path().join("b.bank");
+    let h = json(
+        &ok(&[
+            "bank",
+            "build",
+            "--task",
+            "cart-pole",
+            "--from",
+            run_dir.to_str().unwrap(),
+            "--out",
+            bank.to_str().unwrap(),
+            "--json",
+        ])
+        .stdout,
+    );
+    let sources: Vec<&str> = h["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["source"].as_str().unwrap())
+        .collect();
+    assert!(
+        sources.iter().any(|s| s.starts_with("run:pole@")),
+        "{sources:?}"
+    );
+    assert!(
+        !sources.iter().any(|s| s.starts_with("human@")),
+        "{sources:?}"
+    );
+    assert_eq!(h["built"]["train_steps"], 0, "{h}");
+    // A run of another task, and --from beside --reward, are refused.
+    let other = run(&[
+        "bank",
+        "build",
+        "--task",
+        "ball-balance",
+        "--from",
+        run_dir.to_str().unwrap(),
+        "--out",
+        bank.to_str().unwrap(),
+    ]);
+    assert!(
+        other.stderr.starts_with("error[input]: ") && other.stderr.contains("not of ball-balance"),
+        "{}",
+        other.stderr
+    );
+    let both = run(&[
+        "bank",
+        "build",
+        "--task",
+        "cart-pole",
+        "--from",
+        "x",
+        "--reward",
+        "human",
+    ]);
+    assert_eq!(both.code, 2, "{}", both.stderr);
+}

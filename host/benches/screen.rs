@@ -25,7 +25,12 @@ fn screen(c: &mut Criterion) {
         opts.train.steps = opts.train.ppo.batch_steps as u64;
         let t = Instant::now();
         let mut human = plugin.instance();
-        let bank = sdkre::screen::record::build(&opts, &mut human, &mut |_| {}).unwrap();
+        let bank = sdkre::screen::record::build(
+            &opts,
+            sdkre::screen::record::Policies::Train(&mut human),
+            &mut |_| {},
+        )
+        .unwrap();
         let rows = bank.rows.len() / bank.header.row_width;
         eprintln!(
             "{task}: bank of {} episodes, {rows} rows, recorded in {:.1} s",

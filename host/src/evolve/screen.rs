@@ -50,7 +50,8 @@ impl Run {
         )
         .map_err(|e| EvolveError::Config(format!("screen: {e}")))?;
         let mut reward = opened.into_fn();
-        let mut b = record::build(&opts, reward.as_mut(), &mut |_| {}).map_err(bad)?;
+        let mut b = record::build(&opts, record::Policies::Train(reward.as_mut()), &mut |_| {})
+            .map_err(bad)?;
         b.write(&path).map_err(bad)?;
         (tools.events)(Event::Note(format!(
             "screen: bank of {} built in {:.1} s ({} episodes)",

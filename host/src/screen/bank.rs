@@ -47,7 +47,7 @@ pub struct EpisodeInfo {
 pub struct Provenance {
     /// The sdkre version that built it.
     pub sdkre: String,
-    /// Env-steps of the human reward's training its policies came from.
+    /// Env-steps of the training its policies came from (0: they were given, `--from`).
     pub train_steps: u64,
     /// The seed of its episodes and of that training.
     pub seed: u64,

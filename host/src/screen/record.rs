@@ -85,6 +85,8 @@ pub struct BuildOptions {
     pub seed: u64,
     /// Fractions of the training at which its policy's episodes are recorded.
     pub points: Vec<f64>,
+    /// What the policies' sources are called (`human@20%`): the reward trained.
+    pub label: String,
     /// The task's probes.
     pub probes: Vec<Probe>,
 }
@@ -114,6 +116,7 @@ pub fn default_options(task: &str) -> Result<BuildOptions, ScreenError> {
         episodes: 4,
         seed: 0,
         points: vec![0.05, 0.2, 0.5, 1.0],
+        label: "human".into(),
         probes: super::probe::for_task(&def),
     })
 }
@@ -126,11 +129,20 @@ pub enum BuildEvent<'a> {
     Training(u64, u64),
 }
 
-/// Builds the bank of `opts.train.task`: random and zero actions, `reward`'s policy at each of
-/// `opts.points` of its training, and the probes.
+/// Where a bank's policies come from.
+pub enum Policies<'a> {
+    /// A training of this reward (`opts.train`), recorded at each of `opts.points`.
+    Train(&'a mut dyn RewardFn),
+    /// Policies already trained (a run directory's, `bank build --from RUN`), each with its
+    /// source's name.
+    Given(Vec<(String, crate::trainer::Policy)>),
+}
+
+/// Builds the bank of `opts.train.task`: random and zero actions, the policies (trained at each
+/// of `opts.points` of a training, or given), and the probes.
 pub fn build(
     opts: &BuildOptions,
-    reward: &mut dyn RewardFn,
+    policies: Policies<'_>,
     tell: &mut dyn FnMut(BuildEvent<'_>),
 ) -> Result<Bank, ScreenError> {
     let started = Instant::now();
@@ -166,30 +178,45 @@ pub fn build(
     tell(BuildEvent::Recording("zero"));
     let zero = record(&task, n, seed + 1, threads, &mut |_, _, a| a.fill(0.0))?;
     add("zero", None, zero);
-    // The reward's policy at each point of one training.
-    let mut session =
-        Session::new(&opts.train, reward, "bank", None).map_err(ScreenError::train)?;
-    let iterations = session.iterations();
+    // The policies' episodes; the last policy's are the good ones probes are judged against.
     let mut final_tps = Vec::new();
-    for (k, &f) in opts.points.iter().enumerate() {
-        let to = ((f * iterations as f64).ceil() as u64).clamp(1, iterations);
-        session
-            .advance(reward, to, &mut |row| {
-                tell(BuildEvent::Training(row.iteration, iterations))
-            })
-            .map_err(ScreenError::train)?;
-        let source = format!("human@{:.0}%", f * 100.0);
-        tell(BuildEvent::Recording(&source));
-        let policy = session.report().policy;
-        let (mut scratch, mut caches) = (Vec::new(), Caches::default());
-        let rec = record(&task, n, seed + 2 + k as u64, threads, &mut |obs, _, a| {
-            let mu = policy.act_mean(obs, n, &mut scratch, &mut caches);
-            a.copy_from_slice(&mu);
-        })?;
-        if k + 1 == opts.points.len() {
+    type Tell<'t> = dyn FnMut(BuildEvent<'_>) + 't;
+    let mut record_policy =
+        |tell: &mut Tell<'_>, k: usize, source: &str, policy: &crate::trainer::Policy| {
+            tell(BuildEvent::Recording(source));
+            policy.fits(&spec).map_err(ScreenError::train)?;
+            let (mut scratch, mut caches) = (Vec::new(), Caches::default());
+            let rec = record(&task, n, seed + 2 + k as u64, threads, &mut |obs, _, a| {
+                let mu = policy.act_mean(obs, n, &mut scratch, &mut caches);
+                a.copy_from_slice(&mu);
+            })?;
             final_tps = rec.iter().map(|r| r.tps).collect();
+            add(source, None, rec);
+            Ok::<(), ScreenError>(())
+        };
+    let trained = matches!(policies, Policies::Train(_));
+    match policies {
+        Policies::Given(given) => {
+            for (k, (source, policy)) in given.iter().enumerate() {
+                record_policy(tell, k, source, policy)?;
+            }
         }
-        add(&source, None, rec);
+        Policies::Train(reward) => {
+            let mut session =
+                Session::new(&opts.train, reward, "bank", None).map_err(ScreenError::train)?;
+            let iterations = session.iterations();
+            for (k, &f) in opts.points.iter().enumerate() {
+                let to = ((f * iterations as f64).ceil() as u64).clamp(1, iterations);
+                session
+                    .advance(reward, to, &mut |row| {
+                        tell(BuildEvent::Training(row.iteration, iterations))
+                    })
+                    .map_err(ScreenError::train)?;
+                let policy = session.report().policy;
+                let source = format!("{}@{:.0}%", opts.label, f * 100.0);
+                record_policy(tell, k, &source, &policy)?;
+            }
+        }
     }
     let floor = final_tps.iter().copied().fold(f64::INFINITY, f64::min);
     for (k, p) in opts.probes.iter().enumerate() {
@@ -219,7 +246,7 @@ pub fn build(
             row_width: layout.row_width,
             built: Provenance {
                 sdkre: env!("CARGO_PKG_VERSION").into(),
-                train_steps: opts.train.steps,
+                train_steps: if trained { opts.train.steps } else { 0 },
                 seed,
                 seconds: started.elapsed().as_secs_f64(),
             },

@@ -9,9 +9,9 @@ use super::common::{
     Failure, Outcome, canonical_task, open_reward, print_json, task_def, train_bar,
 };
 use sdkre::sandbox::SandboxLimits;
-use sdkre::screen::record::{BuildEvent, DEFAULT_TRAIN_STEPS};
+use sdkre::screen::record::{BuildEvent, DEFAULT_TRAIN_STEPS, Policies};
 use sdkre::screen::{Bank, ScreenError, Verdict, bank};
-use sdkre::trainer::TrainConfig;
+use sdkre::trainer::{Policy, TrainConfig};
 
 #[derive(Subcommand)]
 pub enum BankCmd {
@@ -44,6 +44,10 @@ pub struct BuildArgs {
     /// The reward whose policies it records: `human`, a source or a component.
     #[arg(long, default_value = "human")]
     reward: String,
+    /// Record the policies of these training run directories (`sdkre train --out`: each run's
+    /// `policy.json`) instead of training one; the last is the one probes are judged against.
+    #[arg(long, value_name = "RUN", conflicts_with_all = ["reward", "train_steps", "config"])]
+    from: Vec<PathBuf>,
     /// A training config (TOML) over the task's own `[train]`.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -171,10 +175,20 @@ fn build(a: &BuildArgs, task: &str, out: &Path) -> Result<Bank, Failure> {
     opts.train.check().map_err(Failure::usage)?;
     opts.episodes = a.episodes;
     opts.seed = a.seed;
-    let (opened, _sandbox) = open_reward(&a.reward, task, false, SandboxLimits::default())?;
-    let mut reward = opened.into_fn();
+    opts.label = match Path::new(&a.reward).file_stem() {
+        _ if a.reward == "human" => "human".into(),
+        Some(stem) => stem.to_string_lossy().into_owned(),
+        None => a.reward.clone(),
+    };
+    let mut reward = None;
+    let policies = if a.from.is_empty() {
+        let (opened, sandbox) = open_reward(&a.reward, task, false, SandboxLimits::default())?;
+        Policies::Train(reward.insert((opened.into_fn(), sandbox)).0.as_mut())
+    } else {
+        Policies::Given(given_policies(&a.from, task)?)
+    };
     let bar: ProgressBar = train_bar(opts.train.iterations(), &format!("bank {}", def.spec.name));
-    let mut b = sdkre::screen::record::build(&opts, reward.as_mut(), &mut |e| match e {
+    let mut b = sdkre::screen::record::build(&opts, policies, &mut |e| match e {
         BuildEvent::Recording(s) => bar.set_message(format!("recording {s}")),
         BuildEvent::Training(i, _) => {
             bar.set_position(i);
@@ -185,6 +199,27 @@ fn build(a: &BuildArgs, task: &str, out: &Path) -> Result<Bank, Failure> {
     bar.finish_and_clear();
     b.write(out).map_err(failure)?;
     Ok(b)
+}
+
+/// The final policies of the run directories `runs`, each of `task`, named by its directory and
+/// iteration.
+fn given_policies(runs: &[PathBuf], task: &str) -> Result<Vec<(String, Policy)>, Failure> {
+    let mut out = Vec::new();
+    for dir in runs {
+        let p = Policy::load(&dir.join("policy.json")).map_err(|e| Failure::work("input", e))?;
+        if canonical_task(&p.task) != task {
+            return Err(Failure::work(
+                "input",
+                format!("{}: a policy of {}, not of {task}", dir.display(), p.task),
+            ));
+        }
+        let name = dir.file_name().map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        out.push((format!("run:{name}@{}", p.iteration), p));
+    }
+    Ok(out)
 }
 
 /// A bank's episodes by source.
@@ -219,12 +254,15 @@ fn show(b: &Bank, path: &Path) {
     }
     let rows: u64 = h.episodes.iter().map(|e| u64::from(e.steps)).sum();
     println!(
-        "bank: {} ({} episodes, {rows} rows, hash {}, built in {:.1} s from {} env-steps of training)",
+        "bank: {} ({} episodes, {rows} rows, hash {}, built in {:.1} s {})",
         path.display(),
         h.episodes.len(),
         &h.hash[..12],
         h.built.seconds,
-        h.built.train_steps
+        match h.built.train_steps {
+            0 => "from given policies".to_string(),
+            n => format!("from {n} env-steps of training"),
+        }
     );
 }
 
@@ -249,6 +287,7 @@ fn bank_for(task: &str, given: Option<&Path>) -> Result<(Bank, PathBuf), Failure
         episodes: 4,
         seed: 0,
         reward: "human".into(),
+        from: Vec::new(),
         config: None,
         threads: 1,
         json: false,
