@@ -374,3 +374,46 @@ fn an_environment_that_raises_is_the_candidates_error_and_the_run_goes_on() {
     }
     assert!(run.join("summary.json").exists(), "{}", o.stderr);
 }
+
+#[test]
+#[ignore = "needs gymnasium[mujoco]: tests/pyvenv.sh"]
+fn a_gymnasium_tasks_bank_is_recorded_through_its_worker_and_screens_a_reward() {
+    let d = tmp();
+    let bank = d.path().join("ip.bank");
+    let task = file("examples/gymnasium/inverted-pendulum.toml");
+    let reward = file("examples/gymnasium/inverted-pendulum-reward.rs");
+    let b = bank.to_str().unwrap();
+    let built = gym_ok(&[
+        "bank",
+        "build",
+        "--task",
+        &task,
+        "--reward",
+        &reward,
+        "--train-steps",
+        "20000",
+        "--episodes",
+        "2",
+        "--out",
+        b,
+        "--json",
+    ]);
+    let h: serde_json::Value = serde_json::from_str(&built.stdout).unwrap();
+    let eps = h["episodes"].as_array().unwrap();
+    assert_eq!(eps.len(), 12, "{h}");
+    assert!(
+        eps.iter()
+            .any(|e| e["source"] == "inverted-pendulum-reward@100%"),
+        "{h}"
+    );
+    // TPS is the environment's reward summed, 1 a step and 0 on the step that fails (v5): an
+    // episode's steps, or one less when it failed.
+    for e in eps {
+        let (tps, steps) = (e["tps"].as_f64().unwrap(), e["steps"].as_f64().unwrap());
+        assert!(tps == steps || tps == steps - 1.0, "{e}");
+    }
+    let v = gym_ok(&["screen", &reward, "--task", &task, "--bank", b, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&v.stdout).unwrap();
+    assert_eq!(v["episodes"].as_array().unwrap().len(), 12, "{v}");
+    assert!(v["spearman"].as_f64().unwrap() > 0.5, "{v}");
+}

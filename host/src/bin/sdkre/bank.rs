@@ -225,8 +225,15 @@ fn given_policies(runs: &[PathBuf], task: &str) -> Result<Vec<(String, Policy)>,
 /// A bank's episodes by source.
 fn show(b: &Bank, path: &Path) {
     let h = &b.header;
+    let wide = h
+        .episodes
+        .iter()
+        .map(|e| e.source.len())
+        .max()
+        .unwrap_or(0)
+        .max(24);
     println!(
-        "{:<24} {:>8} {:>10} {:>8}",
+        "{:<wide$} {:>8} {:>10} {:>8}",
         "source", "episodes", "mean TPS", "steps"
     );
     let mut k = 0;
@@ -239,7 +246,7 @@ fn show(b: &Bank, path: &Path) {
         let tps = group.iter().map(|e| e.tps).sum::<f64>() / group.len() as f64;
         let steps = group.iter().map(|e| e.steps as f64).sum::<f64>() / group.len() as f64;
         println!(
-            "{src:<24} {:>8} {:>10} {steps:>8.0}",
+            "{src:<wide$} {:>8} {:>10} {steps:>8.0}",
             group.len(),
             super::common::tps(tps)
         );
@@ -330,8 +337,15 @@ fn print_verdict(v: &Verdict, path: &Path) {
         corr(v.spearman),
         corr(v.kendall)
     );
+    let wide = v
+        .episodes
+        .iter()
+        .map(|e| e.source.len())
+        .max()
+        .unwrap_or(0)
+        .max(24);
     println!(
-        "{:<24} {:>8} {:>10} {:>12}",
+        "{:<wide$} {:>8} {:>10} {:>12}",
         "source", "episodes", "mean TPS", "mean return"
     );
     let mut k = 0;
@@ -343,7 +357,7 @@ fn print_verdict(v: &Verdict, path: &Path) {
             .collect();
         let n = g.len() as f64;
         println!(
-            "{src:<24} {:>8} {:>10} {:>12.3}",
+            "{src:<wide$} {:>8} {:>10} {:>12.3}",
             g.len(),
             super::common::tps(g.iter().map(|e| e.tps).sum::<f64>() / n),
             g.iter().map(|e| e.ret).sum::<f64>() / n
