@@ -409,3 +409,30 @@ fn kill_9_during_a_slurm_halving_rung_then_resume_goes_on_at_that_rung() {
     assert_eq!(results(&dir, 4), 4);
     assert!(dir.join("summary.json").exists());
 }
+
+#[test]
+#[ignore = "needs a Slurm cluster: tests/slurm/up.sh"]
+fn slurm_jobs_screen_on_the_bank_the_coordinator_built_and_record_the_same_verdict() {
+    let d = tmp();
+    let (local, slurm) = (d.path().join("local"), d.path().join("slurm"));
+    let mut a = evolve_args(local.to_str().unwrap(), "20000", "local");
+    a.extend(["--screen", "report"]);
+    ok(&a);
+    let mut b = evolve_args(slurm.to_str().unwrap(), "20000", "slurm");
+    b.extend(["--screen", "report"]);
+    ok(&b);
+    let cfg = json(&slurm.join("config.json"));
+    let bank = cfg["search"]["bank"].as_str().unwrap();
+    assert!(
+        Path::new(bank).is_absolute() && Path::new(bank).exists(),
+        "{bank}"
+    );
+    for j in 0..2 {
+        let r = |dir: &Path| {
+            json(&dir.join(format!("iter_01/cand_{j:02}/result.json")))["screen"].clone()
+        };
+        let (l, s) = (r(&local), r(&slurm));
+        assert!(l["spearman"].is_number(), "{l}");
+        assert_eq!(l, s, "candidate {j}");
+    }
+}

@@ -91,6 +91,7 @@ fn absolute_paths(config: &mut EvolveConfig) -> Result<(), EvolveError> {
     for (p, what) in [
         (&mut config.baseline, "the baseline"),
         (&mut config.kb_seed, "the knowledge base"),
+        (&mut config.search.bank, "the trajectory bank"),
         (&mut config.executor.sdkre, "executor.sdkre"),
     ] {
         if let Some(path) = p {
@@ -163,6 +164,11 @@ impl Run {
         }
         if config.executor.kind == ExecutorKind::Slurm {
             absolute_paths(&mut config)?;
+            // The jobs read the bank this host builds, wherever their own cache is.
+            if config.search.screen != ScreenMode::Off && config.search.bank.is_none() {
+                let layout = def.spec.layout().hash;
+                config.search.bank = Some(crate::screen::bank::cache_path(&config.task, &layout));
+            }
         }
         if config.run_id.is_empty() {
             // A task file is named by its task's name, not its path.

@@ -31,7 +31,8 @@ impl Run {
         let layout = def.spec.layout().hash;
         let path = self.bank_path(&layout);
         let bad = |e: crate::screen::ScreenError| EvolveError::Config(e.to_string());
-        if path.exists() || self.config.search.bank.is_some() {
+        // A bank the user named must be there; the task's cached one is built on first use.
+        if path.exists() || path != bank::cache_path(task, &layout) {
             return Bank::read(&path, task, &layout).map(Some).map_err(bad);
         }
         (tools.events)(Event::Note(format!(
