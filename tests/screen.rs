@@ -437,3 +437,66 @@ fn a_bank_records_the_policies_of_training_runs_given_with_from() {
     ]);
     assert_eq!(both.code, 2, "{}", both.stderr);
 }
+
+#[test]
+fn a_bank_that_ranks_nothing_is_refused_by_drop_and_told_by_report() {
+    use sdkre::screen::bank::{Bank, EpisodeInfo, Header, Provenance};
+    let d = tempfile::tempdir().unwrap();
+    let spec = sdkre_tasks::resolve("cart-pole").unwrap().spec;
+    let layout = spec.layout();
+    let ep = |source: &str| EpisodeInfo {
+        source: source.into(),
+        tps: 7.0,
+        steps: 3,
+        probe: None,
+    };
+    let mut flat = Bank {
+        header: Header {
+            task: "cart-pole".into(),
+            layout: layout.hash.clone(),
+            row_width: layout.row_width,
+            built: Provenance {
+                sdkre: "test".into(),
+                train_steps: 0,
+                seed: 0,
+                seconds: 0.0,
+            },
+            episodes: vec![ep("random"), ep("zero")],
+            hash: String::new(),
+        },
+        rows: vec![0.0; 6 * layout.row_width],
+    };
+    let path = d.path().join("flat.bank");
+    flat.write(&path).unwrap();
+    let evolve = |mode: &str, out: &str| {
+        run(&[
+            "evolve",
+            "--task",
+            "cart-pole",
+            "--iterations",
+            "1",
+            "--samples",
+            "2",
+            "--train-steps",
+            "4096",
+            "--screen",
+            mode,
+            "--bank",
+            path.to_str().unwrap(),
+            "--out",
+            d.path().join(out).to_str().unwrap(),
+        ])
+    };
+    let dropped = evolve("drop", "a");
+    assert_eq!(dropped.code, 1, "{}", dropped.stderr);
+    assert!(
+        dropped
+            .stderr
+            .contains("error[config]: search.screen: the bank of cart-pole cannot rank rewards"),
+        "{}",
+        dropped.stderr
+    );
+    let reported = evolve("report", "b");
+    assert_eq!(reported.code, 0, "{}", reported.stderr);
+    assert!(format!("{}{}", reported.stdout, reported.stderr).contains("cannot rank rewards"));
+}

@@ -23,6 +23,29 @@ impl Run {
     /// The bank the run screens on, when it screens: read, or (the task's cached one, not there
     /// yet) built with the human reward and written to the cache first.
     pub(super) fn screen_bank(&self, tools: Tools<'_>) -> Result<Option<Bank>, EvolveError> {
+        let Some(bank) = self.read_or_build_bank(tools)? else {
+            return Ok(None);
+        };
+        // A bank whose episodes all have one TPS ranks nothing: every screen is undefined.
+        let first = bank.header.episodes.first().map_or(f64::NAN, |e| e.tps);
+        if bank.header.episodes.iter().all(|e| e.tps == first) {
+            let why = format!(
+                "the bank of {} cannot rank rewards: every one of its episodes has TPS {first} \
+                 (its policies never reach what the TPS counts); build one from policies that \
+                 do (`sdkre bank build --from RUN` or a longer --train-steps) and give it with \
+                 search.bank",
+                bank.header.task
+            );
+            if self.config.search.screen == ScreenMode::Report {
+                (tools.events)(Event::Note(format!("screen: {why}")));
+            } else {
+                return Err(EvolveError::Config(format!("search.screen: {why}")));
+            }
+        }
+        Ok(Some(bank))
+    }
+
+    fn read_or_build_bank(&self, tools: Tools<'_>) -> Result<Option<Bank>, EvolveError> {
         if self.config.search.screen == ScreenMode::Off {
             return Ok(None);
         }
