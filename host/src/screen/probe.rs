@@ -94,7 +94,7 @@ pub struct Probe {
     pub about: String,
     /// The policy that shows it.
     pub script: Script,
-    /// The TPS of episodes it must be paid less than; `None`: the lowest TPS of the human
+    /// The TPS of episodes it must be paid less than; `None`: the median TPS of the human
     /// policy's final episodes in the bank.
     pub below: Option<f64>,
 }

@@ -218,7 +218,9 @@ pub fn build(
             }
         }
     }
-    let floor = final_tps.iter().copied().fold(f64::INFINITY, f64::min);
+    // Probes are judged against episodes as good as the final policy's median one (its
+    // lowest would let one fall of a walking humanoid make every probe look good enough).
+    let floor = median(&final_tps);
     for (k, p) in opts.probes.iter().enumerate() {
         let source = format!("probe:{}", p.name);
         tell(BuildEvent::Recording(&source));
@@ -255,4 +257,25 @@ pub fn build(
         },
         rows: rows.concat(),
     })
+}
+
+/// The median of `v` (NaN when empty).
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_judging_threshold_is_the_median() {
+        assert_eq!(super::median(&[30.0, -0.6, 31.0, 29.0]), 29.5);
+        assert_eq!(super::median(&[3.0, 1.0, 2.0]), 2.0);
+        assert!(super::median(&[]).is_nan());
+    }
 }

@@ -59,7 +59,7 @@ pub struct ProbeTable {
     pub about: String,
     /// The scripted policy: one of [`PROBE_SCRIPTS`].
     pub script: String,
-    /// The TPS of the episodes it must be paid less than (default: the lowest TPS of the human
+    /// The TPS of the episodes it must be paid less than (default: the median TPS of the human
     /// policy's final episodes in the bank).
     pub below: Option<f64>,
 }
