@@ -222,6 +222,19 @@ fn given_policies(runs: &[PathBuf], task: &str) -> Result<Vec<(String, Policy)>,
     Ok(out)
 }
 
+/// The runs of consecutive items with the same `key` (a bank's episodes by source).
+fn runs_of<'a, T, K: PartialEq>(items: &'a [T], key: impl Fn(&'a T) -> K) -> Vec<&'a [T]> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..=items.len() {
+        if k == items.len() || key(&items[k]) != key(&items[start]) {
+            out.push(&items[start..k]);
+            start = k;
+        }
+    }
+    out
+}
+
 /// A bank's episodes by source.
 fn show(b: &Bank, path: &Path) {
     let h = &b.header;
@@ -236,17 +249,13 @@ fn show(b: &Bank, path: &Path) {
         "{:<wide$} {:>8} {:>10} {:>8}",
         "source", "episodes", "mean TPS", "steps"
     );
-    let mut k = 0;
-    while k < h.episodes.len() {
-        let src = &h.episodes[k].source;
-        let group: Vec<_> = h.episodes[k..]
-            .iter()
-            .take_while(|e| &e.source == src)
-            .collect();
-        let tps = group.iter().map(|e| e.tps).sum::<f64>() / group.len() as f64;
-        let steps = group.iter().map(|e| e.steps as f64).sum::<f64>() / group.len() as f64;
+    for group in runs_of(&h.episodes, |e| &e.source) {
+        let n = group.len() as f64;
+        let tps = group.iter().map(|e| e.tps).sum::<f64>() / n;
+        let steps = group.iter().map(|e| e.steps as f64).sum::<f64>() / n;
         println!(
-            "{src:<wide$} {:>8} {:>10} {steps:>8.0}",
+            "{:<wide$} {:>8} {:>10} {steps:>8.0}",
+            group[0].source,
             group.len(),
             super::common::tps(tps)
         );
@@ -257,7 +266,6 @@ fn show(b: &Bank, path: &Path) {
                 super::common::tps(p.below)
             );
         }
-        k += group.len();
     }
     let rows: u64 = h.episodes.iter().map(|e| u64::from(e.steps)).sum();
     println!(
@@ -348,21 +356,15 @@ fn print_verdict(v: &Verdict, path: &Path) {
         "{:<wide$} {:>8} {:>10} {:>12}",
         "source", "episodes", "mean TPS", "mean return"
     );
-    let mut k = 0;
-    while k < v.episodes.len() {
-        let src = &v.episodes[k].source;
-        let g: Vec<_> = v.episodes[k..]
-            .iter()
-            .take_while(|e| &e.source == src)
-            .collect();
+    for g in runs_of(&v.episodes, |e| &e.source) {
         let n = g.len() as f64;
         println!(
-            "{src:<wide$} {:>8} {:>10} {:>12.3}",
+            "{:<wide$} {:>8} {:>10} {:>12.3}",
+            g[0].source,
             g.len(),
             super::common::tps(g.iter().map(|e| e.tps).sum::<f64>() / n),
             g.iter().map(|e| e.ret).sum::<f64>() / n
         );
-        k += g.len();
     }
     for p in &v.probes {
         match (p.sentence(), p.good_ret) {
