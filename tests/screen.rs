@@ -173,7 +173,7 @@ fn screen_builds_a_tasks_bank_on_first_use_and_reads_it_from_the_cache_after() {
     let d = tempfile::tempdir().unwrap();
     let screen = || -> crate::util::Out {
         sdkre()
-            .env("SDKRE_CACHE", d.path())
+            .env("SDKRE_BANK_CACHE", d.path())
             .args(["screen", "human", "--task", "cart-pole", "--json"])
             .output()
             .unwrap()
@@ -188,7 +188,7 @@ fn screen_builds_a_tasks_bank_on_first_use_and_reads_it_from_the_cache_after() {
         "{}",
         first.stderr
     );
-    let banks: Vec<_> = std::fs::read_dir(d.path().join("banks")).unwrap().collect();
+    let banks: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
     assert_eq!(banks.len(), 1);
     let again = screen();
     assert_eq!(again.code, 0, "{}", again.stderr);
@@ -205,7 +205,7 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
     std::fs::write(&still, STILL).unwrap();
     let screen = |reward: &str| {
         let o: crate::util::Out = sdkre()
-            .env("SDKRE_CACHE", &cache)
+            .env("SDKRE_BANK_CACHE", &cache)
             .args(["screen", reward, "--task", "ant", "--json"])
             .output()
             .unwrap()
@@ -217,11 +217,10 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
     // a policy that walks, so the probe has good episodes to be judged against; at 300 k the
     // human policy still falls within a few metres, and the human reward itself pays standing
     // still more than those episodes).
-    let banks = cache.join("banks");
     let layout = sdkre_tasks::resolve("ant").unwrap().spec.layout().hash;
-    let bank = banks.join(format!("ant-{}.bank", &layout[..12]));
+    let bank = cache.join(format!("ant-{}.bank", &layout[..12]));
     let built: crate::util::Out = sdkre()
-        .env("SDKRE_CACHE", &cache)
+        .env("SDKRE_BANK_CACHE", &cache)
         .args([
             "bank",
             "build",
@@ -264,7 +263,7 @@ fn evolve_screens_every_candidate_and_drop_trains_only_those_above_screen_min() 
     .unwrap();
     let out = d.path().join("run");
     let o: crate::util::Out = sdkre()
-        .env("SDKRE_CACHE", d.path().join("cache"))
+        .env("SDKRE_BANK_CACHE", d.path().join("banks"))
         .args([
             "evolve",
             "--task",

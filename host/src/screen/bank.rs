@@ -181,15 +181,16 @@ fn short(hash: &str) -> &str {
     &hash[..hash.len().min(12)]
 }
 
-/// Where a task's bank is cached: `$SDKRE_CACHE/banks/TASK-LAYOUT.bank` (a task file's name is
-/// its file stem).
+/// Where a task's bank is cached: `$SDKRE_BANK_CACHE/TASK-LAYOUT.bank`, by default
+/// `$SDKRE_CACHE/banks/` (a task file's name is its file stem).
 pub fn cache_path(task: &str, layout: &str) -> PathBuf {
     let stem = Path::new(task)
         .file_stem()
         .map_or_else(|| task.to_string(), |s| s.to_string_lossy().into_owned());
-    crate::compiler::sdk::default_cache_dir()
-        .join("banks")
-        .join(format!("{stem}-{}.bank", short(layout)))
+    let dir = std::env::var_os("SDKRE_BANK_CACHE")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| crate::compiler::sdk::default_cache_dir().join("banks"));
+    dir.join(format!("{stem}-{}.bank", short(layout)))
 }
 
 #[cfg(test)]
