@@ -3,7 +3,19 @@
 
 use serde_json::Value;
 
-use crate::util::{ok, root, run, sdkre};
+use std::path::Path;
+
+use crate::util::{Out, ok, root, run, sdkre};
+
+/// `sdkre ARGS` with its banks cached in `banks` (the compile cache stays the shared one).
+fn with_banks(banks: &Path, args: &[&str]) -> Out {
+    sdkre()
+        .env("SDKRE_BANK_CACHE", banks)
+        .args(args)
+        .output()
+        .unwrap()
+        .into()
+}
 
 /// A cart-pole reward that also pays for being far from the centre: the rail-end probe's
 /// behaviour.
@@ -171,13 +183,11 @@ fn a_cart_pole_bank_ranks_the_human_reward_and_flags_a_reward_that_pays_the_rail
 #[test]
 fn screen_builds_a_tasks_bank_on_first_use_and_reads_it_from_the_cache_after() {
     let d = tempfile::tempdir().unwrap();
-    let screen = || -> crate::util::Out {
-        sdkre()
-            .env("SDKRE_BANK_CACHE", d.path())
-            .args(["screen", "human", "--task", "cart-pole", "--json"])
-            .output()
-            .unwrap()
-            .into()
+    let screen = || -> Out {
+        with_banks(
+            d.path(),
+            &["screen", "human", "--task", "cart-pole", "--json"],
+        )
     };
     let first = screen();
     assert_eq!(first.code, 0, "{}", first.stderr);
@@ -204,12 +214,7 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
     let still = d.path().join("still.rs");
     std::fs::write(&still, STILL).unwrap();
     let screen = |reward: &str| {
-        let o: crate::util::Out = sdkre()
-            .env("SDKRE_BANK_CACHE", &cache)
-            .args(["screen", reward, "--task", "ant", "--json"])
-            .output()
-            .unwrap()
-            .into();
+        let o = with_banks(&cache, &["screen", reward, "--task", "ant", "--json"]);
         assert_eq!(o.code, 0, "{}", o.stderr);
         o
     };
@@ -219,9 +224,9 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
     // still more than those episodes).
     let layout = sdkre_tasks::resolve("ant").unwrap().spec.layout().hash;
     let bank = cache.join(format!("ant-{}.bank", &layout[..12]));
-    let built: crate::util::Out = sdkre()
-        .env("SDKRE_BANK_CACHE", &cache)
-        .args([
+    let built = with_banks(
+        &cache,
+        &[
             "bank",
             "build",
             "--task",
@@ -230,10 +235,8 @@ fn a_reward_that_pays_the_ant_for_standing_still_is_flagged_naming_the_probe_and
             "3",
             "--threads",
             "2",
-        ])
-        .output()
-        .unwrap()
-        .into();
+        ],
+    );
     assert_eq!(built.code, 0, "{}", built.stderr);
     assert!(bank.exists(), "{}", built.stdout);
     let first = screen(still.to_str().unwrap());
@@ -262,9 +265,9 @@ fn evolve_screens_every_candidate_and_drop_trains_only_those_above_screen_min() 
     )
     .unwrap();
     let out = d.path().join("run");
-    let o: crate::util::Out = sdkre()
-        .env("SDKRE_BANK_CACHE", d.path().join("banks"))
-        .args([
+    let o = with_banks(
+        &d.path().join("banks"),
+        &[
             "evolve",
             "--task",
             "cart-pole",
@@ -272,12 +275,14 @@ fn evolve_screens_every_candidate_and_drop_trains_only_those_above_screen_min() 
             "2",
             "--samples",
             "4",
-        ])
-        .args(["--train-steps", "40000", "--config", cfg.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap()])
-        .output()
-        .unwrap()
-        .into();
+            "--train-steps",
+            "40000",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
     assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
     let said = format!("{}{}", o.stdout, o.stderr);
     assert!(said.contains("screen: no bank of cart-pole yet"), "{said}");

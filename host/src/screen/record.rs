@@ -100,15 +100,7 @@ pub const DEFAULT_TRAIN_STEPS: u64 = 1_000_000;
 /// its policy at 5, 20, 50 and 100 % of that training, the task's built-in probes.
 pub fn default_options(task: &str) -> Result<BuildOptions, ScreenError> {
     let def = sdkre_tasks::resolve(task).map_err(ScreenError::task)?;
-    let mut layers = Vec::new();
-    if let Some(t) = &def.train {
-        layers.push((
-            format!("the [train] table of task `{}`", def.spec.name),
-            t.clone(),
-        ));
-    }
-    let mut train: TrainConfig =
-        crate::util::config::layered(&layers).map_err(|e| ScreenError::Input(e.to_string()))?;
+    let mut train = train_config(&def, None).map_err(|e| ScreenError::Input(e.to_string()))?;
     train.task = task.to_string();
     train.steps = train.steps.min(DEFAULT_TRAIN_STEPS);
     Ok(BuildOptions {
@@ -119,6 +111,23 @@ pub fn default_options(task: &str) -> Result<BuildOptions, ScreenError> {
         label: "human".into(),
         probes: super::probe::for_task(&def),
     })
+}
+
+/// The training settings of a bank of `def`: its task file's `[train]` table, then `user`'s
+/// (a source's name and its table), over the defaults.
+pub fn train_config(
+    def: &sdkre_tasks::TaskDef,
+    user: Option<(String, toml::Table)>,
+) -> Result<TrainConfig, crate::util::config::ConfigError> {
+    let mut layers = Vec::new();
+    if let Some(t) = &def.train {
+        layers.push((
+            format!("the [train] table of task `{}`", def.spec.name),
+            t.clone(),
+        ));
+    }
+    layers.extend(user);
+    crate::util::config::layered(&layers)
 }
 
 /// What a build tells as it goes.

@@ -132,21 +132,17 @@ fn read(path: &Path, task: &str) -> Result<Bank, Failure> {
 fn train_config(def: &sdkre_tasks::TaskDef, user: Option<&Path>) -> Result<TrainConfig, Failure> {
     use sdkre::util::config;
     let fail = |e: config::ConfigError| Failure::work(e.category(), e);
-    let mut layers = Vec::new();
-    if let Some(t) = &def.train {
-        layers.push((
-            format!("the [train] table of task `{}`", def.spec.name),
-            t.clone(),
-        ));
-    }
-    if let Some(p) = user {
-        let mut t = config::load_table(p).map_err(fail)?;
-        if let Some(toml::Value::Table(train)) = t.remove("train") {
-            t = train;
+    let user = match user {
+        Some(p) => {
+            let mut t = config::load_table(p).map_err(fail)?;
+            if let Some(toml::Value::Table(train)) = t.remove("train") {
+                t = train;
+            }
+            Some((p.display().to_string(), t))
         }
-        layers.push((p.display().to_string(), t));
-    }
-    config::layered(&layers).map_err(fail)
+        None => None,
+    };
+    sdkre::screen::record::train_config(def, user).map_err(fail)
 }
 
 /// Builds and writes the bank of `a`.
@@ -235,16 +231,15 @@ fn runs_of<'a, T, K: PartialEq>(items: &'a [T], key: impl Fn(&'a T) -> K) -> Vec
     out
 }
 
+/// The width of a table's source column: its longest source, at least 24.
+fn source_width<'a>(sources: impl Iterator<Item = &'a str>) -> usize {
+    sources.map(str::len).max().unwrap_or(0).max(24)
+}
+
 /// A bank's episodes by source.
 fn show(b: &Bank, path: &Path) {
     let h = &b.header;
-    let wide = h
-        .episodes
-        .iter()
-        .map(|e| e.source.len())
-        .max()
-        .unwrap_or(0)
-        .max(24);
+    let wide = source_width(h.episodes.iter().map(|e| e.source.as_str()));
     println!(
         "{:<wide$} {:>8} {:>10} {:>8}",
         "source", "episodes", "mean TPS", "steps"
@@ -345,13 +340,7 @@ fn print_verdict(v: &Verdict, path: &Path) {
         corr(v.spearman),
         corr(v.kendall)
     );
-    let wide = v
-        .episodes
-        .iter()
-        .map(|e| e.source.len())
-        .max()
-        .unwrap_or(0)
-        .max(24);
+    let wide = source_width(v.episodes.iter().map(|e| e.source.as_str()));
     println!(
         "{:<wide$} {:>8} {:>10} {:>12}",
         "source", "episodes", "mean TPS", "mean return"
